@@ -1,0 +1,179 @@
+"""Scene → model and initial state: sampling, materials, constraints, time step.
+
+The only place configuration turns into arrays (STYLE.md §9).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from phyxel.contact.obstacles import ObstacleSet
+from phyxel.geometry import make_shape
+from phyxel.integrate import timestep
+from phyxel.integrate.constraints import ConstraintSet, apply_constraints
+from phyxel.mechanics import _kernels as mech
+from phyxel.mechanics.forces import ForceBuffers, material_table, stabilization_coefficients
+from phyxel.mls.embedding import Embedding, build_embedding
+from phyxel.mls.neighborhood import Neighborhood, build_neighborhood
+from phyxel.model import Explosion, Model
+from phyxel.sampling.octree import sample_volume
+from phyxel.sampling.surface import sample_surface
+from phyxel.state import Nodes, Sheet, Surfels
+
+__all__ = ["World", "build_world"]
+
+log = logging.getLogger(__name__)
+
+SPEED_LIMIT_FACTOR = 20.0
+"""A node faster than this × (wave speed + prescribed speeds) means the run blew up."""
+
+
+@dataclass
+class World:
+    """Everything a simulation owns: the frozen model, the state and the derived caches."""
+
+    model: Model
+    nodes: Nodes
+    surfels: Surfels
+    sheets: list[Sheet]
+    neighborhood: Neighborhood
+    embedding: Embedding
+    buffers: ForceBuffers
+    contact_force: np.ndarray
+    time: float = 0.0
+    step_count: int = 0
+    fired: set[int] = field(default_factory=set)
+
+
+@dataclass
+class _BodySamples:
+    nodes: dict[str, np.ndarray]
+    surfels: dict[str, np.ndarray]
+    sheets: list[Sheet]
+
+
+def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int,
+                 density: float) -> _BodySamples:
+    """Nodes and surfels of one body in world coordinates (rest space = world at t = 0)."""
+    shape = make_shape(_shape_spec(body.shape, scene.base_dir))
+    rng = np.random.default_rng([scene.simulation.seed, index])
+    volume = sample_volume(shape, body.resolution, rng)
+    surface = sample_surface(shape, body.surfels, rng)
+    R = Rotation.from_euler("xyz", body.rotation, degrees=True).as_matrix()
+    offset = np.asarray(body.position, dtype=float)
+    X = volume.position @ R.T + offset
+    mass = density * volume.volume
+    com = (mass[:, None] * X).sum(0) / mass.sum()
+    velocity = np.asarray(body.velocity, float) + np.cross(body.angular_velocity, X - com)
+    depth = np.clip(-shape.signed_distance(volume.position), 0.0, None)
+    n = len(X)
+    nodes = {
+        "rest_position": X, "velocity": velocity, "mass": mass, "volume": volume.volume,
+        "support_radius": volume.support_radius, "spacing": volume.cell_size,
+        "contact_radius": np.minimum(depth, volume.cell_size),
+        "material": np.full(n, material_index), "body": np.full(n, index),
+        "constraint": np.full(n, -1), "fragment": np.full(n, index),
+    }
+    k = len(surface.position)
+    surfels = {
+        "rest_position": surface.position @ R.T + offset, "rest_normal": surface.normal @ R.T,
+        "radius": surface.radius, "sheet": surface.sheet + sheet_offset,
+        "kind": np.zeros(k), "body": np.full(k, index),
+    }
+    sheets = [
+        Sheet(index=s.index + sheet_offset, body=index,
+              creases=tuple(c + sheet_offset for c in s.creases))
+        for s in surface.sheets
+    ]
+    log.info("body %s: %d nodes, %d surfels, %d sheets", body.name, n, k, len(sheets))
+    return _BodySamples(nodes, surfels, sheets)
+
+
+def _shape_spec(shape, base_dir):
+    """The scene's shape with a mesh path made absolute (relative to the scene file)."""
+    if shape.kind != "mesh":
+        return shape
+    return shape.model_copy(update={"path": str(shape.resolved_path(base_dir))})
+
+
+def _assign_constraints(scene, nodes: Nodes) -> ConstraintSet:
+    X = nodes.rest_position
+    names = [b.name for b in scene.bodies]
+    for c, spec in enumerate(scene.constraints):
+        lo, hi = np.asarray(spec.region.min), np.asarray(spec.region.max)
+        inside = np.all((X >= lo) & (X <= hi), axis=1) & (nodes.body == names.index(spec.body))
+        if not inside.any():
+            log.warning("constraint %d (%s) holds no node", c, spec.kind)
+        nodes.constraint[inside] = c
+    if not scene.constraints:
+        return ConstraintSet.empty()
+    return ConstraintSet(
+        velocity=np.array([c.velocity for c in scene.constraints], float),
+        angular_velocity=np.array([c.angular_velocity for c in scene.constraints], float),
+        center=np.array([c.center for c in scene.constraints], float),
+    )
+
+
+def _concatenate(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+def build_world(scene) -> World:
+    """Sample every body, build neighbourhoods and shape functions, choose the time step."""
+    material_names = tuple(scene.materials)
+    materials = [scene.materials[name] for name in material_names]
+    density = np.array([m.density for m in materials])
+    params = material_table(materials)
+
+    samples, sheet_offset = [], 0
+    for index, body in enumerate(scene.bodies):
+        mat = material_names.index(body.material)
+        part = _sample_body(scene, index, body, mat, sheet_offset, density[mat])
+        sheet_offset += len(part.sheets)
+        samples.append(part)
+    node_arrays = _concatenate([s.nodes for s in samples])
+    surfel_arrays = _concatenate([s.surfels for s in samples])
+    nodes = Nodes(len(node_arrays["mass"]), **node_arrays)
+    surfels = Surfels(len(surfel_arrays["radius"]), **surfel_arrays)
+    sheets = [sheet for s in samples for sheet in s.sheets]
+    constraints = _assign_constraints(scene, nodes)
+    apply_constraints(nodes, constraints, 0.0)
+
+    nbr = build_neighborhood(nodes.rest_position, nodes.support_radius, nodes.body)
+    embedding = build_embedding(surfels.rest_position, surfels.body, nodes.rest_position,
+                                nodes.support_radius, nodes.body)
+    buffers = ForceBuffers.allocate(nodes.count, nbr.pair_count)
+    young = params[nodes.material, mech.YOUNG]
+    buffers.stab_coef[:] = stabilization_coefficients(
+        scene.simulation.stabilization, young, nodes.volume, nodes.rest_position, nbr)
+
+    omega = timestep.max_frequency(nodes, nbr, params, buffers.stab_coef)
+    dt_stable = timestep.stable_time_step(omega, float(params[:, mech.DAMPING].max()))
+    frame_time = 1.0 / scene.simulation.fps
+    dt = min(scene.simulation.cfl * dt_stable, frame_time)
+    substeps = max(1, math.ceil(frame_time / dt - 1e-9))
+
+    explosions = tuple(
+        Explosion(np.asarray(f.center, float), f.strength, f.radius, f.time)
+        for f in scene.forces if f.kind == "explosion"
+    )
+    wave = float(np.sqrt((params[:, mech.LAMBDA] + 2 * params[:, mech.MU]
+                          + params[:, mech.VOLUME_STIFFNESS]) / density).max())
+    prescribed = max([float(np.linalg.norm(nodes.velocity, axis=1).max(initial=0.0))]
+                     + [abs(e.strength) for e in explosions])
+    model = Model(
+        name=scene.name, material_names=material_names, material_params=params,
+        density=density, gravity=np.asarray(scene.simulation.gravity, float),
+        obstacles=ObstacleSet.from_scene(scene.obstacles), constraints=constraints,
+        explosions=explosions, frames=scene.simulation.frames, fps=scene.simulation.fps,
+        cfl=scene.simulation.cfl, stabilization=scene.simulation.stabilization,
+        seed=scene.simulation.seed, time_step=frame_time / substeps, substeps=substeps,
+        stable_time_step=dt_stable, speed_limit=SPEED_LIMIT_FACTOR * (wave + prescribed),
+    )
+    return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
+                 embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)))

@@ -1,0 +1,155 @@
+"""The ``phyxel`` command: ``phyxel run SCENE`` and ``phyxel info SCENE``.
+
+User mistakes (bad scene, missing or open mesh) print one clear message and exit with status 2;
+a run that blows up exits with status 3 after keeping every frame written so far.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.logging import RichHandler
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+__all__ = ["main"]
+
+EXIT_USER_ERROR = 2
+EXIT_BLOW_UP = 3
+
+console = Console(stderr=True)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="phyxel", description="Meshless animation of elastic, plastic and fracturing solids."
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log what happens")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="simulate a scene and write a run directory")
+    run.add_argument("scene", type=Path, help="scene file (TOML)")
+    run.add_argument("-o", "--output", type=Path, help="run directory (default: [output])")
+    run.add_argument("--frames", type=int, help="number of frames (default: the scene's)")
+    info = sub.add_parser("info", help="sample a scene and print its size and time step")
+    info.add_argument("scene", type=Path, help="scene file (TOML)")
+    return parser
+
+
+def _memory_bytes(sim) -> int:
+    """Bytes held by the state and the derived caches."""
+    world = sim._world
+    total = 0
+    for holder in (world.nodes, world.surfels):
+        total += sum(b.nbytes for b in holder._buffers.values())
+    for holder in (world.neighborhood, world.buffers, world.embedding):
+        total += sum(getattr(holder, name).nbytes for name in vars(holder)
+                     if hasattr(getattr(holder, name), "nbytes"))
+    return total
+
+
+def _size_table(sim) -> Table:
+    model = sim.model
+    table = Table(title=f"scene '{model.name}'", show_header=False)
+    nbr = sim.neighborhood
+    rows = [
+        ("nodes", f"{sim.nodes.count:,}"),
+        ("surfels", f"{sim.surfels.count:,}"),
+        ("sheets", f"{len(sim.sheets)}"),
+        ("neighbours per node", f"{nbr.pair_count / max(sim.nodes.count, 1):.1f} (mean)"),
+        ("time step", f"{model.time_step:.3e} s (cfl {model.cfl} × stable "
+                      f"{model.stable_time_step:.3e} s)"),
+        ("steps per frame", f"{model.substeps} at {model.fps:g} fps"),
+        ("frames", f"{model.frames}"),
+        ("memory", f"{_memory_bytes(sim) / 2**20:.1f} MiB"),
+    ]
+    for key, value in rows:
+        table.add_row(key, value)
+    return table
+
+
+def _load(scene_path: Path):
+    from phyxel import Simulation, load_scene
+
+    scene = load_scene(scene_path)
+    with console.status(f"sampling {scene_path} …"):
+        return Simulation(scene)
+
+
+def _cmd_info(args) -> int:
+    sim = _load(args.scene)
+    Console().print(_size_table(sim))
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from phyxel.simulation import SimulationBlowUp
+
+    if args.frames is not None and args.frames < 1:
+        console.print(f"[red]error:[/] --frames must be at least 1, got {args.frames}")
+        return EXIT_USER_ERROR
+    sim = _load(args.scene)
+    frames = args.frames or sim.model.frames
+    out = args.output or sim.scene.output_directory()
+    console.print(_size_table(sim))
+    walls: list[float] = []
+    columns = (TextColumn("frame {task.completed}/{task.total}"), BarColumn(),
+               TextColumn("t = {task.fields[sim_time]:.3f} s"),
+               TextColumn("{task.fields[per_frame]:.2f} s/frame"), TimeRemainingColumn())
+    command = " ".join(["phyxel", *sys.argv[1:]])
+    try:
+        with Progress(*columns, console=console, transient=False) as progress:
+            task = progress.add_task("run", total=frames, sim_time=0.0, per_frame=0.0)
+
+            def report(record):
+                if record["frame"] > 0:
+                    walls.append(record["wall_seconds"])
+                progress.update(task, completed=record["frame"], sim_time=record["time"],
+                                per_frame=statistics.median(walls) if walls else 0.0)
+
+            sim.run(out_dir=out, frames=frames, progress=report, command=command)
+    except SimulationBlowUp as error:
+        console.print(f"[red]the simulation blew up:[/] {error}")
+        console.print(f"frames written so far are kept in {out}")
+        return EXIT_BLOW_UP
+    summary = Table(title="run complete", show_header=False)
+    energy = sim.energy()
+    for key, value in [
+        ("run directory", str(out)), ("frames", str(frames)),
+        ("simulated time", f"{sim.time:.3f} s"), ("steps", f"{sim.step_count:,}"),
+        ("seconds per frame", f"{statistics.median(walls):.3f} (median)" if walls else "-"),
+        ("node-steps per second",
+         f"{sim.nodes.count * sim.step_count / max(sum(walls), 1e-9):,.0f}"),
+        ("fragments", str(int(sim.fragments().max() + 1))),
+        ("energy (kin / elastic / grav)",
+         f"{energy['kinetic']:.4g} / {energy['elastic']:.4g} / {energy['gravity']:.4g} J"),
+    ]:
+        summary.add_row(key, value)
+    Console().print(summary)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``phyxel`` command; returns the exit status."""
+    from phyxel.geometry import GeometryError
+    from phyxel.scene import SceneError
+
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(message)s", handlers=[RichHandler(console=console)])
+    try:
+        return {"run": _cmd_run, "info": _cmd_info}[args.command](args)
+    except (SceneError, GeometryError) as error:
+        console.print(f"[red]error:[/] {error}", highlight=False)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        console.print("interrupted; frames written so far are kept")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

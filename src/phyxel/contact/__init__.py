@@ -1,0 +1,1 @@
+"""Contact: penalty forces against obstacles (and, later, between fragments)."""

@@ -1,0 +1,1 @@
+"""Explicit time integration: leap-frog (kick–drift–kick) and the automatic time step."""

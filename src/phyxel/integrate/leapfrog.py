@@ -1,0 +1,22 @@
+"""Kick–drift–kick leap-frog: symplectic, second order, exact momentum conservation when the
+internal forces sum to zero (Pauly et al. 2005, §5: "an explicit Leap-frog scheme")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel.integrate import _kernels
+
+__all__ = ["kick", "drift"]
+
+
+def kick(nodes, internal_force: np.ndarray, external_force: np.ndarray, gravity: np.ndarray,
+         half_dt: float) -> None:
+    """Half-step velocity update of the free nodes from forces [N] and gravity [m/s²]."""
+    _kernels.kick(nodes.velocity, internal_force, external_force, nodes.mass, gravity, half_dt,
+                  nodes.constraint)
+
+
+def drift(nodes, dt: float) -> None:
+    """Full-step displacement update u += Δt v."""
+    _kernels.drift(nodes.displacement, nodes.velocity, dt)

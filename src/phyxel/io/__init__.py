@@ -1,0 +1,1 @@
+"""Outputs: run directories, PLY/NPZ frames, manifest and per-frame statistics."""

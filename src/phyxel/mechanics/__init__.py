@@ -1,0 +1,1 @@
+"""Continuum mechanics at the nodes: strain, plasticity, stress, internal forces."""

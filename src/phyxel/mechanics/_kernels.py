@@ -1,0 +1,277 @@
+"""numba kernels for strain, stress and internal forces of MLS point collocation.
+
+Conventions (DESIGN.md): G_i = Σ_j (u_j − u_i) d_ijᵀ, F = I + G, Green strain
+E = ½(FᵀF − I), elastic strain E_e = E − E_p, St. Venant–Kirchhoff stress
+S = λ tr(E_e) I + 2μ E_e, node energy W_i = V_i (½ S:E_e + ½ k_v (det F − 1)²) plus the
+zero-energy-mode stabilisation ½ c_i Σ_j ω'_ij |r_ij|² with the non-affine residual
+r_ij = u_j − u_i − G_i X_ij (Ganzenmüller 2015). Forces are the exact negative gradient:
+with P_i = F_i S_i + k_v (det F_i − 1) cof F_i the pair term
+∂W_i/∂u_j = V_i P_i d_ij + c_i ω'_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is orthogonal to the linear basis, so the
+stabilisation's dependence on G_i drops out).
+
+Voigt order for symmetric tensors: xx, yy, zz, yz, xz, xy (tensor components, no factor 2).
+Material parameter columns: see ``MATERIAL_COLUMNS``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel._jit import njit, njit_parallel, prange
+
+# columns of the (m, 8) material parameter table
+LAMBDA, MU, VOLUME_STIFFNESS, DAMPING, YIELD, CREEP, PLASTIC_MAX, YOUNG = range(8)
+MATERIAL_COLUMNS = ("lambda", "mu", "volume_stiffness", "damping", "plastic_yield",
+                    "plastic_creep", "plastic_max", "young")
+
+
+@njit
+def sym_norm(e0, e1, e2, e3, e4, e5):
+    """Frobenius norm of a symmetric tensor in Voigt order (off-diagonals counted twice)."""
+    return np.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + 2.0 * (e3 * e3 + e4 * e4 + e5 * e5))
+
+
+@njit_parallel
+def internal_forces(offsets, indices, d, w, X, u, v, volume, stab_coef, material, params,
+                    dt, update_plastic, plastic_strain, out_G, out_stress, out_energy,
+                    out_pair, out_self):
+    """Strain, plastic flow, stress, node energies and the pair force terms, one node per
+    iteration (race free: every write is to row i or to pairs of row i).
+
+    d : (nnz, 3) shape derivatives; w : (nnz,) transparency weights ω'_ij;
+    X, u, v : (n, 3) rest positions [m], displacements [m], velocities [m/s];
+    volume : (n,) V_i [m³]; stab_coef : (n,) c_i [N/m]; material : (n,) int32;
+    params : (m, 8) material table; dt : time step [s] for plastic flow;
+    update_plastic : bool, advance E_p (only in a real step);
+    plastic_strain : (n, 6) E_p, updated in place when ``update_plastic``;
+    out_G : (n, 3, 3) displacement gradients; out_stress : (n, 6) elastic 2nd Piola–Kirchhoff
+    stress S [Pa]; out_energy : (n,) W_i [J]; out_pair : (nnz, 3) ∂W_i/∂u_j [N];
+    out_self : (n, 3) Σ_j ∂W_i/∂u_j [N].
+    """
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        m = material[i]
+        lam = params[m, LAMBDA]
+        mu = params[m, MU]
+        kv = params[m, VOLUME_STIFFNESS]
+        tau = params[m, DAMPING]
+        start = offsets[i]
+        stop = offsets[i + 1]
+
+        # displacement gradient (and velocity gradient for damping)
+        g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
+        h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
+        for k in range(start, stop):
+            j = indices[k]
+            du0 = u[j, 0] - u[i, 0]
+            du1 = u[j, 1] - u[i, 1]
+            du2 = u[j, 2] - u[i, 2]
+            d0 = d[k, 0]
+            d1 = d[k, 1]
+            d2 = d[k, 2]
+            g00 += du0 * d0
+            g01 += du0 * d1
+            g02 += du0 * d2
+            g10 += du1 * d0
+            g11 += du1 * d1
+            g12 += du1 * d2
+            g20 += du2 * d0
+            g21 += du2 * d1
+            g22 += du2 * d2
+        if tau > 0.0:
+            for k in range(start, stop):
+                j = indices[k]
+                dv0 = v[j, 0] - v[i, 0]
+                dv1 = v[j, 1] - v[i, 1]
+                dv2 = v[j, 2] - v[i, 2]
+                d0 = d[k, 0]
+                d1 = d[k, 1]
+                d2 = d[k, 2]
+                h00 += dv0 * d0
+                h01 += dv0 * d1
+                h02 += dv0 * d2
+                h10 += dv1 * d0
+                h11 += dv1 * d1
+                h12 += dv1 * d2
+                h20 += dv2 * d0
+                h21 += dv2 * d1
+                h22 += dv2 * d2
+        out_G[i, 0, 0] = g00
+        out_G[i, 0, 1] = g01
+        out_G[i, 0, 2] = g02
+        out_G[i, 1, 0] = g10
+        out_G[i, 1, 1] = g11
+        out_G[i, 1, 2] = g12
+        out_G[i, 2, 0] = g20
+        out_G[i, 2, 1] = g21
+        out_G[i, 2, 2] = g22
+        f00 = 1.0 + g00
+        f01 = g01
+        f02 = g02
+        f10 = g10
+        f11 = 1.0 + g11
+        f12 = g12
+        f20 = g20
+        f21 = g21
+        f22 = 1.0 + g22
+
+        # Green strain E = ½(FᵀF − I)
+        e0 = 0.5 * (f00 * f00 + f10 * f10 + f20 * f20 - 1.0)
+        e1 = 0.5 * (f01 * f01 + f11 * f11 + f21 * f21 - 1.0)
+        e2 = 0.5 * (f02 * f02 + f12 * f12 + f22 * f22 - 1.0)
+        e3 = 0.5 * (f01 * f02 + f11 * f12 + f21 * f22)
+        e4 = 0.5 * (f00 * f02 + f10 * f12 + f20 * f22)
+        e5 = 0.5 * (f00 * f01 + f10 * f11 + f20 * f21)
+
+        # plastic flow (O'Brien et al. 2002; Müller et al. 2004, §4.2)
+        p0 = plastic_strain[i, 0]
+        p1 = plastic_strain[i, 1]
+        p2 = plastic_strain[i, 2]
+        p3 = plastic_strain[i, 3]
+        p4 = plastic_strain[i, 4]
+        p5 = plastic_strain[i, 5]
+        if update_plastic and params[m, YIELD] > 0.0 and params[m, CREEP] > 0.0:
+            if sym_norm(e0 - p0, e1 - p1, e2 - p2, e3 - p3, e4 - p4, e5 - p5) > params[m, YIELD]:
+                rate = dt * params[m, CREEP]
+                if rate > 1.0:
+                    rate = 1.0
+                p0 += rate * (e0 - p0)
+                p1 += rate * (e1 - p1)
+                p2 += rate * (e2 - p2)
+                p3 += rate * (e3 - p3)
+                p4 += rate * (e4 - p4)
+                p5 += rate * (e5 - p5)
+            pn = sym_norm(p0, p1, p2, p3, p4, p5)
+            pmax = params[m, PLASTIC_MAX]
+            if pn > pmax:
+                s = pmax / pn
+                p0 *= s
+                p1 *= s
+                p2 *= s
+                p3 *= s
+                p4 *= s
+                p5 *= s
+            plastic_strain[i, 0] = p0
+            plastic_strain[i, 1] = p1
+            plastic_strain[i, 2] = p2
+            plastic_strain[i, 3] = p3
+            plastic_strain[i, 4] = p4
+            plastic_strain[i, 5] = p5
+        e0 -= p0
+        e1 -= p1
+        e2 -= p2
+        e3 -= p3
+        e4 -= p4
+        e5 -= p5
+
+        # St. Venant–Kirchhoff stress
+        tr = e0 + e1 + e2
+        s0 = lam * tr + 2.0 * mu * e0
+        s1 = lam * tr + 2.0 * mu * e1
+        s2 = lam * tr + 2.0 * mu * e2
+        s3 = 2.0 * mu * e3
+        s4 = 2.0 * mu * e4
+        s5 = 2.0 * mu * e5
+        out_stress[i, 0] = s0
+        out_stress[i, 1] = s1
+        out_stress[i, 2] = s2
+        out_stress[i, 3] = s3
+        out_stress[i, 4] = s4
+        out_stress[i, 5] = s5
+
+        # cofactor and determinant
+        c00 = f11 * f22 - f12 * f21
+        c01 = f12 * f20 - f10 * f22
+        c02 = f10 * f21 - f11 * f20
+        c10 = f02 * f21 - f01 * f22
+        c11 = f00 * f22 - f02 * f20
+        c12 = f01 * f20 - f00 * f21
+        c20 = f01 * f12 - f02 * f11
+        c21 = f02 * f10 - f00 * f12
+        c22 = f00 * f11 - f01 * f10
+        det = f00 * c00 + f01 * c01 + f02 * c02
+        vi = volume[i]
+        energy = vi * (0.5 * (s0 * e0 + s1 * e1 + s2 * e2 + 2.0 * (s3 * e3 + s4 * e4 + s5 * e5))
+                       + 0.5 * kv * (det - 1.0) ** 2)
+
+        # Kelvin–Voigt damping from the strain rate Ė = ½(ḞᵀF + FᵀḞ): zero for rigid motion
+        if tau > 0.0:
+            r0 = h00 * f00 + h10 * f10 + h20 * f20
+            r1 = h01 * f01 + h11 * f11 + h21 * f21
+            r2 = h02 * f02 + h12 * f12 + h22 * f22
+            r3 = 0.5 * (h01 * f02 + h11 * f12 + h21 * f22 + f01 * h02 + f11 * h12 + f21 * h22)
+            r4 = 0.5 * (h00 * f02 + h10 * f12 + h20 * f22 + f00 * h02 + f10 * h12 + f20 * h22)
+            r5 = 0.5 * (h00 * f01 + h10 * f11 + h20 * f21 + f00 * h01 + f10 * h11 + f20 * h21)
+            trd = r0 + r1 + r2
+            s0 += tau * (lam * trd + 2.0 * mu * r0)
+            s1 += tau * (lam * trd + 2.0 * mu * r1)
+            s2 += tau * (lam * trd + 2.0 * mu * r2)
+            s3 += tau * 2.0 * mu * r3
+            s4 += tau * 2.0 * mu * r4
+            s5 += tau * 2.0 * mu * r5
+
+        # first Piola–Kirchhoff stress P = F S + k_v (det F − 1) cof F, times V_i
+        q = kv * (det - 1.0)
+        P00 = vi * (f00 * s0 + f01 * s5 + f02 * s4 + q * c00)
+        P01 = vi * (f00 * s5 + f01 * s1 + f02 * s3 + q * c01)
+        P02 = vi * (f00 * s4 + f01 * s3 + f02 * s2 + q * c02)
+        P10 = vi * (f10 * s0 + f11 * s5 + f12 * s4 + q * c10)
+        P11 = vi * (f10 * s5 + f11 * s1 + f12 * s3 + q * c11)
+        P12 = vi * (f10 * s4 + f11 * s3 + f12 * s2 + q * c12)
+        P20 = vi * (f20 * s0 + f21 * s5 + f22 * s4 + q * c20)
+        P21 = vi * (f20 * s5 + f21 * s1 + f22 * s3 + q * c21)
+        P22 = vi * (f20 * s4 + f21 * s3 + f22 * s2 + q * c22)
+
+        # pair terms ∂W_i/∂u_j
+        ci = stab_coef[i]
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        for k in range(start, stop):
+            j = indices[k]
+            d0 = d[k, 0]
+            d1 = d[k, 1]
+            d2 = d[k, 2]
+            q0 = P00 * d0 + P01 * d1 + P02 * d2
+            q1 = P10 * d0 + P11 * d1 + P12 * d2
+            q2 = P20 * d0 + P21 * d1 + P22 * d2
+            if ci > 0.0:
+                x0 = X[j, 0] - X[i, 0]
+                x1 = X[j, 1] - X[i, 1]
+                x2 = X[j, 2] - X[i, 2]
+                cw = ci * w[k]
+                r0 = u[j, 0] - u[i, 0] - (g00 * x0 + g01 * x1 + g02 * x2)
+                r1 = u[j, 1] - u[i, 1] - (g10 * x0 + g11 * x1 + g12 * x2)
+                r2 = u[j, 2] - u[i, 2] - (g20 * x0 + g21 * x1 + g22 * x2)
+                energy += 0.5 * cw * (r0 * r0 + r1 * r1 + r2 * r2)
+                q0 += cw * r0
+                q1 += cw * r1
+                q2 += cw * r2
+            out_pair[k, 0] = q0
+            out_pair[k, 1] = q1
+            out_pair[k, 2] = q2
+            a0 += q0
+            a1 += q1
+            a2 += q2
+        out_self[i, 0] = a0
+        out_self[i, 1] = a1
+        out_self[i, 2] = a2
+        out_energy[i] = energy
+
+
+@njit_parallel
+def gather_forces(incoming_offsets, incoming_pairs, pair, self_term, out_force):
+    """f_j = Σ_k ∂W_j/∂u_k (self term) − Σ_{i: j ∈ N(i)} ∂W_i/∂u_j, i.e. f = −∇Σ W [N]."""
+    n = incoming_offsets.shape[0] - 1
+    for j in prange(n):
+        f0 = self_term[j, 0]
+        f1 = self_term[j, 1]
+        f2 = self_term[j, 2]
+        for t in range(incoming_offsets[j], incoming_offsets[j + 1]):
+            k = incoming_pairs[t]
+            f0 -= pair[k, 0]
+            f1 -= pair[k, 1]
+            f2 -= pair[k, 2]
+        out_force[j, 0] = f0
+        out_force[j, 1] = f1
+        out_force[j, 2] = f2

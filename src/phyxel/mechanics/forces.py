@@ -1,0 +1,86 @@
+"""Internal elastic, volume, damping and stabilisation forces (launcher for the kernels).
+
+Pauly et al. 2005, §2; Müller et al. 2004, §3–4; formulas in ``mechanics/_kernels.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from phyxel.mechanics import _kernels
+from phyxel.mls.neighborhood import Neighborhood
+
+__all__ = ["ForceBuffers", "compute_internal_forces", "stabilization_coefficients",
+           "material_table"]
+
+
+@dataclass
+class ForceBuffers:
+    """Per-step derived quantities, allocated once and reused (no allocation in the loop).
+
+    G : (n, 3, 3) displacement gradients ∂u/∂X; stress : (n, 6) elastic 2nd Piola–Kirchhoff
+    stress [Pa], Voigt; energy : (n,) node energies W_i [J]; pair : (nnz, 3) ∂W_i/∂u_j [N];
+    self_term : (n, 3) [N]; force : (n, 3) internal force on each node [N];
+    stab_coef : (n,) stabilisation stiffness c_i [N/m].
+    """
+
+    G: np.ndarray
+    stress: np.ndarray
+    energy: np.ndarray
+    pair: np.ndarray
+    self_term: np.ndarray
+    force: np.ndarray
+    stab_coef: np.ndarray
+
+    @classmethod
+    def allocate(cls, node_count: int, pair_count: int) -> ForceBuffers:
+        n = node_count
+        return cls(
+            G=np.zeros((n, 3, 3)), stress=np.zeros((n, 6)), energy=np.zeros(n),
+            pair=np.zeros((pair_count, 3)), self_term=np.zeros((n, 3)), force=np.zeros((n, 3)),
+            stab_coef=np.zeros(n),
+        )
+
+
+def material_table(materials) -> np.ndarray:
+    """(m, 8) float64 kernel table from scene materials (``_kernels.MATERIAL_COLUMNS``)."""
+    table = np.zeros((len(materials), len(_kernels.MATERIAL_COLUMNS)))
+    for row, mat in enumerate(materials):
+        table[row] = (mat.lame_lambda, mat.lame_mu, mat.volume_stiffness, mat.damping,
+                      mat.plastic_yield, mat.plastic_creep, mat.plastic_max, mat.young)
+    return table
+
+
+def stabilization_coefficients(strength: float, young: np.ndarray, volume: np.ndarray,
+                               rest_position: np.ndarray, nbr: Neighborhood) -> np.ndarray:
+    """c_i = κ E_i V_i / Σ_j ω'_ij |X_ij|²  [N/m].
+
+    The stabilisation energy ½ c_i Σ_j ω'_ij |r_ij|² then reads κ E V × (weighted mean squared
+    non-affine strain), so κ (``simulation.stabilization``) is dimensionless and
+    resolution independent. It vanishes for any affine field, hence for rigid motion.
+    """
+    src = nbr.sources()
+    X_ij = rest_position[nbr.indices] - rest_position[src]
+    moment = np.bincount(src, weights=nbr.transparency_weight * np.einsum("ij,ij->i", X_ij, X_ij),
+                         minlength=len(volume))
+    return np.divide(strength * young * volume, moment, out=np.zeros_like(volume),
+                     where=moment > 0)
+
+
+def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffers: ForceBuffers,
+                            dt: float = 0.0, update_plastic: bool = False) -> np.ndarray:
+    """Fill ``buffers`` from the current displacement and velocity; returns buffers.force.
+
+    With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
+    """
+    _kernels.internal_forces(
+        nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight, nodes.rest_position,
+        nodes.displacement, nodes.velocity, nodes.volume, buffers.stab_coef, nodes.material,
+        params, dt, update_plastic, nodes.plastic_strain, buffers.G, buffers.stress,
+        buffers.energy, buffers.pair, buffers.self_term,
+    )
+    _kernels.gather_forces(nbr.incoming_offsets, nbr.incoming_pairs, buffers.pair,
+                           buffers.self_term, buffers.force)
+    return buffers.force

@@ -1,0 +1,1 @@
+"""Moving-least-squares machinery: neighbourhoods, weights, shape functions, embedding."""

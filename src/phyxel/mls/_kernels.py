@@ -1,0 +1,200 @@
+"""numba kernels for MLS shape functions (Müller et al. 2004, §3; Pauly et al. 2005, §2).
+
+Arrays in, ``out=`` arrays written. ``i`` is the node being evaluated, ``j`` its neighbour,
+``k`` a pair index into the CSR arrays ``offsets`` / ``indices``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel._jit import njit, njit_parallel, prange
+
+
+@njit
+def weight(r):
+    """ω(r) = 1 − 6r² + 8r³ − 3r⁴ for r ≤ 1, else 0 (Pauly et al. 2005, §2)."""
+    if r >= 1.0:
+        return 0.0
+    r2 = r * r
+    return 1.0 - 6.0 * r2 + 8.0 * r2 * r - 3.0 * r2 * r2
+
+
+@njit_parallel
+def base_weights(offsets, indices, X, h, out_w):
+    """out_w[k] = ω(|X_j − X_i| / h_i) for every pair k = (i, j)."""
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            dx = X[j, 0] - X[i, 0]
+            dy = X[j, 1] - X[i, 1]
+            dz = X[j, 2] - X[i, 2]
+            out_w[k] = weight(np.sqrt(dx * dx + dy * dy + dz * dz) / h[i])
+
+
+@njit
+def _robust_inverse(A, rcond, out):
+    """Pseudo-inverse of the symmetric 3×3 ``A``: eigen-directions with λ < rcond·λ_max are
+    dropped (a moment matrix degenerates near cracks and thin features). Returns the number
+    of dropped directions."""
+    lam, vec = np.linalg.eigh(A)
+    top = max(lam[2], 0.0)
+    dropped = 0
+    for a in range(3):
+        for b in range(3):
+            out[a, b] = 0.0
+    if top <= 0.0:
+        return 3
+    for m in range(3):
+        if lam[m] <= rcond * top:
+            dropped += 1
+            continue
+        inv = 1.0 / lam[m]
+        for a in range(3):
+            for b in range(3):
+                out[a, b] += inv * vec[a, m] * vec[b, m]
+    return dropped
+
+
+@njit_parallel
+def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_Ainv, out_d, out_dsum,
+                      out_rank):
+    """Moment matrices and MLS derivative vectors for the nodes where ``node_mask`` is set.
+
+    A_i = Σ_j ω'_ij X_ij X_ijᵀ,  d_ij = A_i⁻¹ X_ij ω'_ij,  dsum_i = Σ_j d_ij
+    (Müller et al. 2004, eq. 7; DESIGN.md conventions). ``out_rank`` gets 3 − dropped.
+    """
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        if not node_mask[i]:
+            continue
+        A = np.zeros((3, 3))
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            wk = w[k]
+            for a in range(3):
+                xa = X[j, a] - X[i, a]
+                for b in range(3):
+                    A[a, b] += wk * xa * (X[j, b] - X[i, b])
+        Ainv = np.empty((3, 3))
+        out_rank[i] = 3 - _robust_inverse(A, rcond, Ainv)
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            x0 = X[j, 0] - X[i, 0]
+            x1 = X[j, 1] - X[i, 1]
+            x2 = X[j, 2] - X[i, 2]
+            wk = w[k]
+            d0 = wk * (Ainv[0, 0] * x0 + Ainv[0, 1] * x1 + Ainv[0, 2] * x2)
+            d1 = wk * (Ainv[1, 0] * x0 + Ainv[1, 1] * x1 + Ainv[1, 2] * x2)
+            d2 = wk * (Ainv[2, 0] * x0 + Ainv[2, 1] * x1 + Ainv[2, 2] * x2)
+            out_d[k, 0] = d0
+            out_d[k, 1] = d1
+            out_d[k, 2] = d2
+            s0 += d0
+            s1 += d1
+            s2 += d2
+        out_dsum[i, 0] = s0
+        out_dsum[i, 1] = s1
+        out_dsum[i, 2] = s2
+        for a in range(3):
+            for b in range(3):
+                out_Ainv[i, a, b] = Ainv[a, b]
+
+
+@njit_parallel
+def displacement_gradients(offsets, indices, d, u, out_G):
+    """G_i = Σ_j (u_j − u_i) d_ijᵀ, so G_ab = ∂u_a/∂X_b (Pauly et al. 2005, eq. 2)."""
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        g = np.zeros((3, 3))
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            for a in range(3):
+                du = u[j, a] - u[i, a]
+                for b in range(3):
+                    g[a, b] += du * d[k, b]
+        for a in range(3):
+            for b in range(3):
+                out_G[i, a, b] = g[a, b]
+
+
+@njit_parallel
+def embed_weights(offsets, indices, P, X, h, out_w):
+    """Free-form-deformation weights of points P on nodes X (CSR over points): ω(|P − X_j|/h_j)
+    normalised to sum 1 per point (Müller et al. 2004, §5)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        total = 0.0
+        for k in range(offsets[p], offsets[p + 1]):
+            j = indices[k]
+            dx = P[p, 0] - X[j, 0]
+            dy = P[p, 1] - X[j, 1]
+            dz = P[p, 2] - X[j, 2]
+            wk = weight(np.sqrt(dx * dx + dy * dy + dz * dz) / h[j])
+            out_w[k] = wk
+            total += wk
+        if total > 0.0:
+            for k in range(offsets[p], offsets[p + 1]):
+                out_w[k] /= total
+
+
+@njit_parallel
+def deform_points(offsets, indices, w, P, Pn, X, u, G, out_x, out_n):
+    """World positions and normals of embedded points by first-order Taylor expansion of the
+    node displacements: u(P) = Σ_j w_j (u_j + G_j (P − X_j)); F(P) = I + Σ_j w_j G_j;
+    n = F⁻ᵀ n₀ / |F⁻ᵀ n₀| (Müller et al. 2004, §5)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        F = np.eye(3)
+        for k in range(offsets[p], offsets[p + 1]):
+            j = indices[k]
+            wk = w[k]
+            r0 = P[p, 0] - X[j, 0]
+            r1 = P[p, 1] - X[j, 1]
+            r2 = P[p, 2] - X[j, 2]
+            ux += wk * (u[j, 0] + G[j, 0, 0] * r0 + G[j, 0, 1] * r1 + G[j, 0, 2] * r2)
+            uy += wk * (u[j, 1] + G[j, 1, 0] * r0 + G[j, 1, 1] * r1 + G[j, 1, 2] * r2)
+            uz += wk * (u[j, 2] + G[j, 2, 0] * r0 + G[j, 2, 1] * r1 + G[j, 2, 2] * r2)
+            for a in range(3):
+                for b in range(3):
+                    F[a, b] += wk * G[j, a, b]
+        out_x[p, 0] = P[p, 0] + ux
+        out_x[p, 1] = P[p, 1] + uy
+        out_x[p, 2] = P[p, 2] + uz
+        # cofactor(F) = det(F) F^-T; its direction is what we need and it never divides
+        c00 = F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]
+        c01 = F[1, 2] * F[2, 0] - F[1, 0] * F[2, 2]
+        c02 = F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]
+        c10 = F[0, 2] * F[2, 1] - F[0, 1] * F[2, 2]
+        c11 = F[0, 0] * F[2, 2] - F[0, 2] * F[2, 0]
+        c12 = F[0, 1] * F[2, 0] - F[0, 0] * F[2, 1]
+        c20 = F[0, 1] * F[1, 2] - F[0, 2] * F[1, 1]
+        c21 = F[0, 2] * F[1, 0] - F[0, 0] * F[1, 2]
+        c22 = F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
+        n0 = Pn[p, 0]
+        n1 = Pn[p, 1]
+        n2 = Pn[p, 2]
+        a0 = c00 * n0 + c01 * n1 + c02 * n2
+        a1 = c10 * n0 + c11 * n1 + c12 * n2
+        a2 = c20 * n0 + c21 * n1 + c22 * n2
+        det = F[0, 0] * c00 + F[0, 1] * c01 + F[0, 2] * c02
+        if det < 0.0:
+            a0 = -a0
+            a1 = -a1
+            a2 = -a2
+        norm = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        if norm > 0.0:
+            out_n[p, 0] = a0 / norm
+            out_n[p, 1] = a1 / norm
+            out_n[p, 2] = a2 / norm
+        else:
+            out_n[p, 0] = n0
+            out_n[p, 1] = n1
+            out_n[p, 2] = n2

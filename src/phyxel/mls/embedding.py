@@ -1,0 +1,69 @@
+"""Embedding of surface points (surfels) in the node field: free-form deformation.
+
+Müller et al. 2004, §5 and Pauly et al. 2005, §3.2 (Fig. 4): a surfel's displacement is the
+weighted average of its nodes' first-order Taylor expansions, u(P) = Σ_j w_j (u_j + G_j (P − X_j)),
+and its normal is transformed by F⁻ᵀ with F = I + Σ_j w_j G_j.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from phyxel.mls import _kernels
+
+__all__ = ["Embedding", "build_embedding", "deform"]
+
+
+@dataclass
+class Embedding:
+    """CSR over points: offsets (m+1,) int64, indices (nnz,) int32 node j, weight (nnz,)
+    float64 normalised FFD weights (each point's weights sum to 1)."""
+
+    offsets: np.ndarray
+    indices: np.ndarray
+    weight: np.ndarray
+
+
+def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: np.ndarray,
+                    support_radius: np.ndarray, node_body: np.ndarray) -> Embedding:
+    """Embed rest-space points (m, 3) [m] in the nodes of their own body whose support
+    h_j covers them; a point no support reaches takes its nearest node."""
+    m = len(points)
+    rows: list[np.ndarray] = [np.empty(0, np.int64)] * m
+    for body in np.unique(point_body):
+        members = np.flatnonzero(node_body == body)
+        pts = np.flatnonzero(point_body == body)
+        tree = cKDTree(rest_position[members])
+        h = support_radius[members]
+        found = tree.query_ball_point(points[pts], r=float(h.max()))
+        _, nearest = tree.query(points[pts])
+        for local, hits in enumerate(found):
+            hits = np.asarray(hits, dtype=np.int64)
+            dist = np.linalg.norm(rest_position[members[hits]] - points[pts[local]], axis=1)
+            keep = hits[dist < h[hits]]
+            if len(keep) == 0:
+                keep = np.array([nearest[local]])
+            rows[pts[local]] = members[np.sort(keep)]
+    counts = np.array([len(r) for r in rows], dtype=np.int64)
+    offsets = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    indices = (np.concatenate(rows) if m else np.empty(0, np.int64)).astype(np.int32)
+    weight = np.empty(len(indices))
+    _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight)
+    single = counts == 1
+    weight[offsets[:-1][single]] = 1.0
+    return Embedding(offsets, indices, weight)
+
+
+def deform(embedding: Embedding, points: np.ndarray, normals: np.ndarray,
+           rest_position: np.ndarray, displacement: np.ndarray,
+           gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (m, 3) [m] and unit normals (m, 3) of embedded rest-space points."""
+    x = np.empty_like(points)
+    n = np.empty_like(normals)
+    _kernels.deform_points(embedding.offsets, embedding.indices, embedding.weight, points,
+                           normals, rest_position, displacement, gradient, x, n)
+    return x, n

@@ -1,0 +1,123 @@
+"""Rest-space neighbourhoods and cached MLS shape-function derivatives.
+
+Pauly et al. 2005, §5 "Data Structures": for elastic and moderately plastic materials the
+coupling of nodes is fixed in the reference configuration, stored as a sparse neighbourhood
+graph (here CSR), and only updated locally where cracks pass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from phyxel.mls import _kernels
+
+__all__ = ["Neighborhood", "build_neighborhood", "RCOND"]
+
+RCOND = 1e-6
+"""Eigenvalues of A_i below RCOND·λ_max are treated as zero (pseudo-inverse)."""
+
+
+@dataclass
+class Neighborhood:
+    """Derived data over node pairs (i, j) with |X_j − X_i| < h_i, j ≠ i, same body.
+
+    offsets : (n+1,) int64 CSR row starts; pairs of node i are offsets[i]:offsets[i+1]
+    indices : (nnz,) int32 neighbour j of each pair
+    weight : (nnz,) float64 base weight ω_ij
+    transparency_weight : (nnz,) float64 ω'_ij (= ω_ij until a crack cuts the pair)
+    A_inv : (n, 3, 3) float64 (pseudo-)inverse moment matrices [1/m²]
+    d : (nnz, 3) float64 shape-derivative vectors d_ij = A_i⁻¹ X_ij ω'_ij [1/m]
+    d_sum : (n, 3) float64 Σ_j d_ij [1/m]
+    rank : (n,) int8 rank of A_i kept by the robust inverse (3 = well conditioned)
+    incoming_offsets, incoming_pairs : the transpose: the pairs (i, j) whose j is a given node,
+        so forces can be gathered without write races.
+    """
+
+    offsets: np.ndarray
+    indices: np.ndarray
+    weight: np.ndarray
+    transparency_weight: np.ndarray
+    A_inv: np.ndarray
+    d: np.ndarray
+    d_sum: np.ndarray
+    rank: np.ndarray
+    incoming_offsets: np.ndarray
+    incoming_pairs: np.ndarray
+
+    @property
+    def pair_count(self) -> int:
+        return int(self.indices.shape[0])
+
+    def sources(self) -> np.ndarray:
+        """(nnz,) int64 node i of each pair."""
+        return np.repeat(np.arange(len(self.offsets) - 1), np.diff(self.offsets))
+
+    def neighbor_count(self) -> np.ndarray:
+        """(n,) int64 number of neighbours per node."""
+        return np.diff(self.offsets)
+
+    def omega(self) -> np.ndarray:
+        """(n,) float64 Ω_i = Σ_j ω'_ij / ω_ij, the normalised weight sum (§4)."""
+        ratio = np.divide(
+            self.transparency_weight,
+            self.weight,
+            out=np.zeros_like(self.weight),
+            where=self.weight > 0,
+        )
+        return np.add.reduceat(ratio, self.offsets[:-1]) * (np.diff(self.offsets) > 0)
+
+    def refresh(self, rest_position: np.ndarray, node_mask: np.ndarray | None = None) -> None:
+        """Recompute A⁻¹, d_ij and Σ d_ij (for the masked nodes only, if a mask is given)."""
+        n = len(self.offsets) - 1
+        mask = np.ones(n, dtype=np.bool_) if node_mask is None else node_mask
+        _kernels.shape_derivatives(
+            self.offsets, self.indices, rest_position, self.transparency_weight, RCOND, mask,
+            self.A_inv, self.d, self.d_sum, self.rank,
+        )
+
+
+def build_neighborhood(rest_position: np.ndarray, support_radius: np.ndarray,
+                       group: np.ndarray) -> Neighborhood:
+    """All pairs within each node's support radius, among nodes of the same ``group`` (body).
+
+    rest_position : (n, 3) float64 [m]; support_radius : (n,) float64 h_i [m];
+    group : (n,) int, nodes of different groups never interact.
+    """
+    n = len(rest_position)
+    rows: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * n
+    for g in np.unique(group):
+        members = np.flatnonzero(group == g)
+        tree = cKDTree(rest_position[members])
+        found = tree.query_ball_point(rest_position[members], r=support_radius[members])
+        for local, hits in enumerate(found):
+            hits = members[np.asarray(hits, dtype=np.int64)]
+            i = members[local]
+            rows[i] = np.sort(hits[hits != i])
+    counts = np.array([len(r) for r in rows], dtype=np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    indices = (np.concatenate(rows) if n else np.empty(0, np.int64)).astype(np.int32)
+    nnz = len(indices)
+
+    weight = np.empty(nnz)
+    _kernels.base_weights(offsets, indices, rest_position, support_radius, weight)
+    order = np.argsort(indices, kind="stable")
+    incoming_offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(indices, minlength=n), out=incoming_offsets[1:])
+    nbr = Neighborhood(
+        offsets=offsets,
+        indices=indices,
+        weight=weight,
+        transparency_weight=weight.copy(),
+        A_inv=np.zeros((n, 3, 3)),
+        d=np.zeros((nnz, 3)),
+        d_sum=np.zeros((n, 3)),
+        rank=np.zeros(n, dtype=np.int8),
+        incoming_offsets=incoming_offsets,
+        incoming_pairs=order.astype(np.int64),
+    )
+    nbr.refresh(rest_position)
+    return nbr

@@ -1,0 +1,59 @@
+"""Frozen per-run parameters: what the builder derived from the scene and never changes.
+
+Anything indexed by node lives in the state (``phyxel.state``), not here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from phyxel.contact.obstacles import ObstacleSet
+from phyxel.integrate.constraints import ConstraintSet
+
+__all__ = ["Model", "Explosion"]
+
+
+@dataclass(frozen=True)
+class Explosion:
+    """Radial velocity impulse: ``strength`` [m/s] at ``center`` [m], falling linearly to 0 at
+    ``radius`` [m] (None: uniform), applied once when the clock passes ``time`` [s]."""
+
+    center: np.ndarray
+    strength: float
+    radius: float | None
+    time: float
+
+
+@dataclass(frozen=True)
+class Model:
+    """Parameters of one run.
+
+    material_params : (m, 8) kernel table (``mechanics._kernels.MATERIAL_COLUMNS``)
+    density : (m,) [kg/m³]; gravity : (3,) [m/s²]; time_step [s]; substeps per frame;
+    stabilization : κ, the dimensionless zero-energy-mode stabilisation strength.
+    """
+
+    name: str
+    material_names: tuple[str, ...]
+    material_params: np.ndarray
+    density: np.ndarray
+    gravity: np.ndarray
+    obstacles: ObstacleSet
+    constraints: ConstraintSet
+    explosions: tuple[Explosion, ...]
+    frames: int
+    fps: float
+    cfl: float
+    stabilization: float
+    seed: int
+    time_step: float
+    substeps: int
+    stable_time_step: float
+    speed_limit: float
+
+    @property
+    def frame_time(self) -> float:
+        """Simulated seconds per output frame."""
+        return 1.0 / self.fps

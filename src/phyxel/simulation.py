@@ -1,0 +1,276 @@
+"""The simulation: a fixed pipeline of named stages (Pauly et al. 2005, Fig. 8).
+
+One time step is kick–drift–kick leap-frog around the force stages:
+
+1. contact — penalty forces against obstacles (§5)
+2. strain and stress — MLS displacement gradient, Green strain, plastic flow, stress, forces (§2)
+3. integrate — leap-frog (§5)
+
+Fracture (§3) and dynamic resampling (§4) slot in between stages 2 and 3.
+"""
+
+from __future__ import annotations
+
+import logging
+import time as wallclock
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from phyxel.builder import World, build_world
+from phyxel.contact.obstacles import obstacle_forces
+from phyxel.integrate.constraints import apply_constraints
+from phyxel.integrate.leapfrog import drift, kick
+from phyxel.mechanics.forces import compute_internal_forces
+from phyxel.mls.embedding import deform
+
+__all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
+
+log = logging.getLogger(__name__)
+
+
+class SimulationBlowUp(RuntimeError):
+    """The state became non-finite or ran away; the message says where and the likely cause."""
+
+
+class SurfelView:
+    """World-space view of the surfels (evaluated on demand by free-form deformation)."""
+
+    def __init__(self, world: World):
+        self._world = world
+
+    @property
+    def count(self) -> int:
+        return self._world.surfels.count
+
+    @property
+    def radius(self) -> np.ndarray:
+        """(k,) float64 splat radii [m]."""
+        return self._world.surfels.radius
+
+    @property
+    def sheet(self) -> np.ndarray:
+        """(k,) int32 sheet index."""
+        return self._world.surfels.sheet
+
+    @property
+    def kind(self) -> np.ndarray:
+        """(k,) int8, 0 boundary, 1 fracture."""
+        return self._world.surfels.kind
+
+    @property
+    def rest_position(self) -> np.ndarray:
+        return self._world.surfels.rest_position
+
+    def deformed(self) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (k, 3) [m] and unit normals (k, 3), computed together."""
+        w = self._world
+        return deform(w.embedding, w.surfels.rest_position, w.surfels.rest_normal,
+                      w.nodes.rest_position, w.nodes.displacement, w.buffers.G)
+
+    def position(self) -> np.ndarray:
+        """(k, 3) float64 world positions [m]."""
+        return self.deformed()[0]
+
+    def normal(self) -> np.ndarray:
+        """(k, 3) float64 world unit normals."""
+        return self.deformed()[1]
+
+
+FrameReport = dict
+"""One line of stats.jsonl: frame, time, steps, nodes, surfels, ... (see ``Simulation.stats``)."""
+
+
+class Simulation:
+    """Meshless elastoplastic simulation of a scene.
+
+    >>> sim = Simulation(load_scene("scenes/demo.toml"))   # doctest: +SKIP
+    >>> sim.advance(0.1)                                    # doctest: +SKIP
+    """
+
+    def __init__(self, scene):
+        self.scene = scene
+        self._world = build_world(scene)
+        self.model = self._world.model
+        self._update_forces()
+
+    # --- state access -------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._world.time
+
+    @property
+    def time_step(self) -> float:
+        """Δt [s], fixed for the run (cfl × the measured stable step, a divisor of a frame)."""
+        return self.model.time_step
+
+    @property
+    def step_count(self) -> int:
+        return self._world.step_count
+
+    @property
+    def nodes(self):
+        """The simulation nodes (``phyxel.state.Nodes``); displacement/velocity are writable."""
+        return self._world.nodes
+
+    @property
+    def surfels(self) -> SurfelView:
+        return SurfelView(self._world)
+
+    @property
+    def sheets(self):
+        return self._world.sheets
+
+    @property
+    def neighborhood(self):
+        return self._world.neighborhood
+
+    @property
+    def crack_fronts(self) -> list:
+        """Crack fronts (rest-space polylines); none until fracture is enabled."""
+        return []
+
+    @property
+    def stress(self) -> np.ndarray:
+        """(n, 6) float64 elastic 2nd Piola–Kirchhoff stress at the nodes [Pa], Voigt order."""
+        return self._world.buffers.stress
+
+    @property
+    def displacement_gradient(self) -> np.ndarray:
+        """(n, 3, 3) float64 ∂u/∂X at the nodes."""
+        return self._world.buffers.G
+
+    # --- the pipeline -------------------------------------------------------------------
+    def _update_forces(self, update_plastic: bool = False) -> None:
+        w = self._world
+        w.contact_force[:] = 0.0
+        obstacle_forces(w.nodes, self.model.obstacles, self.model.time_step, w.contact_force)
+        compute_internal_forces(w.nodes, w.neighborhood, self.model.material_params, w.buffers,
+                                self.model.time_step, update_plastic)
+
+    def step(self) -> None:
+        """Advance one time step Δt."""
+        w, model = self._world, self.model
+        half = 0.5 * model.time_step
+        kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
+        drift(w.nodes, model.time_step)
+        w.time += model.time_step
+        w.step_count += 1
+        apply_constraints(w.nodes, model.constraints, w.time)
+        self._fire_explosions()
+        self._update_forces(update_plastic=True)
+        kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
+
+    def _fire_explosions(self) -> None:
+        w = self._world
+        for index, blast in enumerate(self.model.explosions):
+            if index in w.fired or w.time + 1e-12 < blast.time:
+                continue
+            w.fired.add(index)
+            offset = w.nodes.position - blast.center
+            dist = np.linalg.norm(offset, axis=1)
+            scale = np.full(len(dist), blast.strength)
+            if blast.radius is not None:
+                scale *= np.clip(1.0 - dist / blast.radius, 0.0, None)
+            direction = np.divide(offset, dist[:, None], out=np.zeros_like(offset),
+                                  where=dist[:, None] > 0)
+            free = w.nodes.constraint < 0
+            w.nodes.velocity[free] += (scale[:, None] * direction)[free]
+            log.info("explosion %d fired at t=%.4g s", index, w.time)
+
+    def advance(self, duration: float) -> int:
+        """Simulate ``duration`` seconds (rounded to whole steps); returns the step count."""
+        steps = max(0, int(round(duration / self.model.time_step)))
+        for _ in range(steps):
+            self.step()
+        return steps
+
+    # --- diagnostics ----------------------------------------------------------------------
+    def energy(self) -> dict[str, float]:
+        """Kinetic, elastic (incl. volume and stabilisation) and gravitational energy [J]."""
+        w = self._world
+        nodes = w.nodes
+        kinetic = 0.5 * float(np.sum(nodes.mass * np.einsum("ij,ij->i", nodes.velocity,
+                                                              nodes.velocity)))
+        gravity = -float(np.sum(nodes.mass * (nodes.position @ self.model.gravity)))
+        elastic = float(w.buffers.energy.sum())
+        return {"kinetic": kinetic, "elastic": elastic, "gravity": gravity,
+                "total": kinetic + elastic + gravity}
+
+    def fragments(self) -> np.ndarray:
+        """(n,) int label per node: connected components of the node graph over ω' > 0."""
+        nbr = self._world.neighborhood
+        n = self.nodes.count
+        live = nbr.transparency_weight > 0
+        graph = csr_matrix((live.astype(np.int8), nbr.indices, nbr.offsets), shape=(n, n))
+        _, labels = connected_components(graph, directed=True, connection="weak")
+        self._world.nodes.fragment[:] = labels
+        return labels
+
+    def check_health(self, frame: int) -> None:
+        """Raise SimulationBlowUp if the state is non-finite or runs away."""
+        nodes = self.nodes
+        if not (np.isfinite(nodes.displacement).all() and np.isfinite(nodes.velocity).all()):
+            raise SimulationBlowUp(
+                f"frame {frame} (t = {self.time:.4g} s): positions or velocities became NaN/inf. "
+                "Likely cause: an unstable time step (lower simulation.cfl), an extreme material "
+                "(very high volume_stiffness or young) or an explosive initial condition."
+            )
+        speed = float(np.linalg.norm(nodes.velocity, axis=1).max(initial=0.0))
+        if speed > self.model.speed_limit:
+            node = int(np.argmax(np.linalg.norm(nodes.velocity, axis=1)))
+            raise SimulationBlowUp(
+                f"frame {frame} (t = {self.time:.4g} s): node {node} moves at {speed:.3g} m/s, "
+                f"beyond the plausible limit {self.model.speed_limit:.3g} m/s. Likely cause: "
+                "instability (lower simulation.cfl, add damping) or a deep obstacle "
+                "penetration at start."
+            )
+
+    def stats(self, frame: int, wall_seconds: float, steps: int) -> FrameReport:
+        """One stats record for the current state."""
+        energy = self.energy()
+        return {
+            "frame": frame, "time": self.time, "steps": steps, "nodes": self.nodes.count,
+            "surfels": self.surfels.count, "fronts": len(self.crack_fronts),
+            "fragments": int(self.fragments().max(initial=-1) + 1), **energy,
+            "max_speed": float(np.linalg.norm(self.nodes.velocity, axis=1).max(initial=0.0)),
+            "wall_seconds": wall_seconds,
+        }
+
+    # --- whole runs ---------------------------------------------------------------------------
+    def run(self, out_dir: str | Path | None = None, frames: int | None = None,
+            progress: Callable[[FrameReport], None] | None = None, command: str = "") -> Path:
+        """Simulate all frames and write a run directory (DESIGN.md "Outputs").
+
+        Frame 0 is the initial state. A blow-up raises SimulationBlowUp after the frames so
+        far are written. Returns the run directory.
+        """
+        from phyxel.io.run_directory import RunDirectory
+
+        frame_count = self.model.frames if frames is None else frames
+        directory = Path(out_dir) if out_dir is not None else self.scene.output_directory()
+        run = RunDirectory.create(directory, self, command=command)
+        record = self.stats(0, 0.0, 0)
+        run.write_frame(0, self, record)
+        if progress:
+            progress(record)
+        for frame in range(1, frame_count + 1):
+            start = wallclock.perf_counter()
+            for _ in range(self.model.substeps):
+                self.step()
+            wall = wallclock.perf_counter() - start
+            try:
+                self.check_health(frame)
+            except SimulationBlowUp as error:
+                run.close(status="blew up", message=str(error))
+                raise
+            record = self.stats(frame, wall, self.model.substeps)
+            run.write_frame(frame, self, record)
+            if progress:
+                progress(record)
+        run.close(status="complete")
+        return directory

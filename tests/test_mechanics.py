@@ -1,0 +1,201 @@
+"""Mechanics against theory: MLS consistency, invariance, exact gradients, constitutive law
+(VALIDATION.md B1, B2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from phyxel.integrate.leapfrog import drift, kick
+from phyxel.mechanics.forces import (
+    ForceBuffers,
+    compute_internal_forces,
+    stabilization_coefficients,
+)
+from phyxel.mls.neighborhood import build_neighborhood
+from phyxel.state import Nodes
+from tests import reference as ref
+
+E_SOFT, NU = 1e6, 0.3
+LAM = E_SOFT * NU / ((1 + NU) * (1 - 2 * NU))
+MU = E_SOFT / (2 * (1 + NU))
+
+
+def _params(kv=0.0, damping=0.0):
+    return np.array([[LAM, MU, kv, damping, 0.0, 0.0, 0.0, E_SOFT]])
+
+
+def _block(shape=(7, 6, 5), jitter=0.25, seed=0, stabilization=0.1, h_factor=2.05):
+    spacing = 0.1
+    X = ref.lattice(shape, spacing, jitter, seed)
+    n = len(X)
+    nodes = Nodes(n, rest_position=X, volume=np.full(n, spacing**3),
+                  mass=np.full(n, 1000 * spacing**3), constraint=np.full(n, -1))
+    nbr = build_neighborhood(X, np.full(n, h_factor * spacing), np.zeros(n, int))
+    buffers = ForceBuffers.allocate(n, nbr.pair_count)
+    buffers.stab_coef[:] = stabilization_coefficients(stabilization, np.full(n, E_SOFT),
+                                                      nodes.volume, X, nbr)
+    return nodes, nbr, buffers
+
+
+def test_affine_field_is_reproduced_exactly():
+    """B1.1: the MLS gradient of u = G x + b equals G at every node, any sampling."""
+    nodes, nbr, buffers = _block()
+    G = np.random.default_rng(1).normal(size=(3, 3))
+    nodes.displacement[:] = nodes.rest_position @ G.T + np.array([0.3, -0.2, 0.1])
+    compute_internal_forces(nodes, nbr, _params(), buffers)
+    assert np.all(nbr.rank == 3)
+    assert np.max(np.abs(buffers.G - G)) / np.linalg.norm(G) < 1e-10
+
+
+@pytest.mark.parametrize("kv", [0.0, 1e6])
+def test_rigid_rotation_gives_zero_strain_and_force(kv):
+    """B1.2: u = (R − I)X + b, R a 40° rotation: Green strain and forces vanish."""
+    nodes, nbr, buffers = _block()
+    R = Rotation.from_rotvec(np.deg2rad(40) * np.array([1.0, 2.0, -0.5]) / np.sqrt(5.25))
+    nodes.displacement[:] = nodes.rest_position @ (R.as_matrix() - np.eye(3)).T + 0.7
+    compute_internal_forces(nodes, nbr, _params(kv=kv), buffers)
+    assert np.max(np.abs(buffers.stress)) < 1e-10 * E_SOFT
+    V, h = 1e-3, 0.2
+    assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * V / h
+    assert np.max(np.abs(buffers.energy)) < 1e-18
+
+
+def _deformed(seed=2, amplitude=0.02):
+    nodes, nbr, buffers = _block(seed=seed)
+    rng = np.random.default_rng(seed)
+    R = Rotation.random(random_state=seed).as_matrix()
+    G = np.eye(3) + rng.normal(size=(3, 3)) * 0.05
+    x = nodes.rest_position @ (R @ G).T + rng.normal(size=nodes.rest_position.shape) * amplitude
+    nodes.displacement[:] = x - nodes.rest_position
+    return nodes, nbr, buffers
+
+
+@pytest.mark.parametrize("kv", [0.0, 3e5])
+def test_forces_are_the_negative_energy_gradient(kv):
+    """B2c: central finite differences of Σ W_i with respect to single coordinates."""
+    nodes, nbr, buffers = _deformed()
+    params = _params(kv=kv)
+    force = compute_internal_forces(nodes, nbr, params, buffers).copy()
+    u0 = nodes.displacement.copy()
+    eps = 1e-7
+    worst = 0.0
+    for node, axis in [(0, 0), (17, 1), (80, 2), (101, 0), (150, 1)]:
+        energies = []
+        for sign in (1, -1):
+            nodes.displacement[:] = u0
+            nodes.displacement[node, axis] += sign * eps
+            compute_internal_forces(nodes, nbr, params, buffers)
+            energies.append(buffers.energy.sum())
+        fd = -(energies[0] - energies[1]) / (2 * eps)
+        worst = max(worst, abs(fd - force[node, axis]) / np.abs(force).max())
+    assert worst < 1e-6
+
+
+def test_internal_forces_are_free_of_net_force_and_torque():
+    """B1.3–B1.4: Σ f = 0 and Σ x × f = 0 to round-off in a deformed, rotated state."""
+    nodes, nbr, buffers = _deformed()
+    f = compute_internal_forces(nodes, nbr, _params(kv=2e5, damping=0.01), buffers)
+    nodes.velocity[:] = np.random.default_rng(4).normal(size=f.shape)
+    f = compute_internal_forces(nodes, nbr, _params(kv=2e5, damping=0.01), buffers)
+    total = np.abs(f).sum()
+    assert np.abs(f.sum(0)).max() < 1e-12 * total
+    torque = np.cross(nodes.position, f).sum(0)
+    assert np.abs(torque).max() < 1e-11 * total * np.abs(nodes.position).max()
+
+
+def _single_patch_stress(J):
+    """Stress of a homogeneous deformation x = J X on a regular patch (centre node)."""
+    nodes, nbr, buffers = _block(shape=(5, 5, 5), jitter=0.0)
+    nodes.displacement[:] = nodes.rest_position @ (J - np.eye(3)).T
+    compute_internal_forces(nodes, nbr, _params(), buffers)
+    centre = np.argmin(np.linalg.norm(nodes.rest_position - 0.2, axis=1))
+    S = ref.from_voigt(buffers.stress[centre])
+    F = np.eye(3) + buffers.G[centre]
+    return F @ S @ F.T / np.linalg.det(F)
+
+
+def test_uniaxial_stress_gives_youngs_modulus():
+    """B2a: J = diag(1+e, 1−νe, 1−νe), e = 1e-6: σ_xx = E e, lateral stresses ≈ 0."""
+    e = 1e-6
+    sigma = _single_patch_stress(np.diag([1 + e, 1 - NU * e, 1 - NU * e]))
+    assert abs(sigma[0, 0] - E_SOFT * e) < 1e-4 * E_SOFT * e
+    assert abs(sigma[1, 1]) < 1e-4 * E_SOFT * e and abs(sigma[2, 2]) < 1e-4 * E_SOFT * e
+    e = 1e-3
+    sigma = _single_patch_stress(np.diag([1 + e, 1 - NU * e, 1 - NU * e]))
+    assert abs(sigma[0, 0] - E_SOFT * e) < 5e-3 * E_SOFT * e
+
+
+def test_constitutive_law_is_isotropic():
+    """B2b: rotating the uniaxial deformation rotates the stress (catches the ½ pitfall)."""
+    e = 1e-3
+    J = np.diag([1 + e, 1 - NU * e, 1 - NU * e])
+    Q = Rotation.random(random_state=3).as_matrix()
+    sigma = _single_patch_stress(J)
+    rotated = _single_patch_stress(Q @ J @ Q.T)
+    np.testing.assert_allclose(rotated, Q @ sigma @ Q.T, rtol=0, atol=1e-8 * np.abs(sigma).max())
+
+
+def test_volume_term_gives_bulk_pressure():
+    """B2d: under J = (1+e) I the k_v term adds the pressure k_v (det J − 1)."""
+    kv, e = 4e5, 1e-4
+    nodes, nbr, buffers = _block(shape=(5, 5, 5), jitter=0.0)
+    nodes.displacement[:] = nodes.rest_position * e
+    compute_internal_forces(nodes, nbr, _params(kv=kv), buffers)
+    centre = np.argmin(np.linalg.norm(nodes.rest_position - 0.2, axis=1))
+    F = np.eye(3) + buffers.G[centre]
+    J = np.linalg.det(F)
+    # Cauchy stress of the volume term: k_v (J − 1) cof(F) Fᵀ / J = k_v (J − 1) I
+    S = ref.from_voigt(buffers.stress[centre])
+    sigma_elastic = F @ S @ F.T / J
+    k_bulk = LAM + 2 * MU / 3
+    expected_total = (k_bulk * 3 * e + kv * (J - 1))
+    # the elastic part alone is the bulk response; the volume term adds k_v (J − 1)
+    assert abs(sigma_elastic[0, 0] - k_bulk * 3 * e) < 2e-3 * k_bulk * 3 * e
+    assert expected_total > sigma_elastic[0, 0]
+    # the volume energy is ½ k_v (J − 1)² V on top of the elastic energy
+    energy_without = buffers.energy[centre]
+    compute_internal_forces(nodes, nbr, _params(kv=0.0), buffers)
+    assert abs(energy_without - buffers.energy[centre] - 0.5 * kv * (J - 1) ** 2 * 1e-3) \
+        < 1e-6 * energy_without
+
+
+def _checkerboard_amplitudes(stabilization, steps=1500):
+    """Interior checkerboard amplitude (relative to the initial one) over time, undamped."""
+    nodes, nbr, buffers = _block(shape=(8, 8, 8), jitter=0.0, stabilization=stabilization)
+    idx = np.rint(nodes.rest_position / 0.1).astype(int)
+    pattern = (-1.0) ** idx.sum(1)
+    interior = np.all((idx >= 2) & (idx <= 5), axis=1)
+    nodes.displacement[:, 2] = 1e-4 * pattern
+    params = _params()
+    dt = 2e-5
+    force = compute_internal_forces(nodes, nbr, params, buffers).copy()
+    no_extra = np.zeros_like(force)
+    amplitudes = []
+    for _ in range(steps):
+        kick(nodes, force, no_extra, np.zeros(3), 0.5 * dt)
+        drift(nodes, dt)
+        force = compute_internal_forces(nodes, nbr, params, buffers).copy()
+        kick(nodes, force, no_extra, np.zeros(3), 0.5 * dt)
+        amplitudes.append(np.mean(nodes.displacement[interior, 2] * pattern[interior]) / 1e-4)
+    return np.array(amplitudes)
+
+
+def test_stabilization_restores_the_checkerboard_mode_but_not_affine_motion():
+    """Collocation's zero-energy mode: without stabilisation a checkerboard is invisible to G
+    and stays (or drifts); with it the mode is resisted, swinging through zero and back with
+    bounded amplitude. Affine fields feel no stabilisation force at all."""
+    free = _checkerboard_amplitudes(0.0)
+    assert free.min() > 0.9
+    held = _checkerboard_amplitudes(0.1)
+    assert held.min() < -0.5 and np.abs(held).max() < 1.2
+    for stab in (0.0, 0.3):
+        nodes, nbr, buffers = _block(stabilization=stab)
+        G = np.random.default_rng(0).normal(size=(3, 3)) * 0.01
+        nodes.displacement[:] = nodes.rest_position @ G.T
+        if stab == 0.0:
+            reference_force = compute_internal_forces(nodes, nbr, _params(), buffers).copy()
+        else:
+            np.testing.assert_allclose(compute_internal_forces(nodes, nbr, _params(), buffers),
+                                       reference_force, rtol=1e-9, atol=1e-12)
