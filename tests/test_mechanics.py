@@ -59,7 +59,8 @@ def test_rigid_rotation_gives_zero_strain_and_force(kv):
     assert np.max(np.abs(buffers.stress)) < 1e-10 * E_SOFT
     V, h = 1e-3, 0.2
     assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * V / h
-    assert np.max(np.abs(buffers.energy)) < 1e-18
+    # zero up to round-off: far below the energy of a 1e-6 strain, ½ E ε² V
+    assert buffers.energy.sum() < 1e-13 * E_SOFT * nodes.volume.sum()
 
 
 def _deformed(seed=2, amplitude=0.02):

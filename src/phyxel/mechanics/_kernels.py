@@ -6,8 +6,8 @@ S = λ tr(E_e) I + 2μ E_e, node energy W_i = V_i (½ S:E_e + ½ k_v (det F − 
 zero-energy-mode stabilisation ½ c_i Σ_j ω'_ij |r_ij|² with the non-affine residual
 r_ij = u_j − u_i − G_i X_ij (Ganzenmüller 2015). Forces are the exact negative gradient:
 with P_i = F_i S_i + k_v (det F_i − 1) cof F_i the pair term
-∂W_i/∂u_j = V_i P_i d_ij + c_i ω'_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is orthogonal to the linear basis, so the
-stabilisation's dependence on G_i drops out).
+∂W_i/∂u_j = V_i P_i d_ij + c_i ω'_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
+orthogonal to the linear basis, so the stabilisation's dependence on G_i drops out).
 
 Voigt order for symmetric tensors: xx, yy, zz, yz, xz, xy (tensor components, no factor 2).
 Material parameter columns: see ``MATERIAL_COLUMNS``.
@@ -32,14 +32,15 @@ def sym_norm(e0, e1, e2, e3, e4, e5):
 
 
 @njit_parallel
-def internal_forces(offsets, indices, d, w, X, u, v, volume, stab_coef, material, params,
+def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material, params,
                     dt, update_plastic, plastic_strain, out_G, out_stress, out_energy,
                     out_pair, out_self):
     """Strain, plastic flow, stress, node energies and the pair force terms, one node per
     iteration (race free: every write is to row i or to pairs of row i).
 
     d : (nnz, 3) shape derivatives; w : (nnz,) transparency weights ω'_ij;
-    X, u, v : (n, 3) rest positions [m], displacements [m], velocities [m/s];
+    A : (n, 3, 3) moment matrices Σ_j ω'_ij X_ij X_ijᵀ [m²];
+    u, v : (n, 3) displacements [m], velocities [m/s];
     volume : (n,) V_i [m³]; stab_coef : (n,) c_i [N/m]; material : (n,) int32;
     params : (m, 8) material table; dt : time step [s] for plastic flow;
     update_plastic : bool, advance E_p (only in a real step);
@@ -60,6 +61,7 @@ def internal_forces(offsets, indices, d, w, X, u, v, volume, stab_coef, material
 
         # displacement gradient (and velocity gradient for damping)
         g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
+        wsq = 0.0
         h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
         for k in range(start, stop):
             j = indices[k]
@@ -78,6 +80,7 @@ def internal_forces(offsets, indices, d, w, X, u, v, volume, stab_coef, material
             g20 += du2 * d0
             g21 += du2 * d1
             g22 += du2 * d2
+            wsq += w[k] * (du0 * du0 + du1 * du1 + du2 * du2)
         if tau > 0.0:
             for k in range(start, stop):
                 j = indices[k]
@@ -222,8 +225,33 @@ def internal_forces(offsets, indices, d, w, X, u, v, volume, stab_coef, material
         P21 = vi * (f20 * s5 + f21 * s1 + f22 * s3 + q * c21)
         P22 = vi * (f20 * s4 + f21 * s3 + f22 * s2 + q * c22)
 
-        # pair terms ∂W_i/∂u_j
+        # stabilisation: with X_ij = A_i d_ij / ω'_ij (d_ij = A_i⁻¹ X_ij ω'_ij) the pair term
+        # c ω' r_ij = c ω' (u_j − u_i) − c G A d_ij, and Σ ω'|r|² = Σ ω'|u_j − u_i|² − tr(GᵀG A)
         ci = stab_coef[i]
+        if ci > 0.0:
+            ga00 = g00 * A[i, 0, 0] + g01 * A[i, 1, 0] + g02 * A[i, 2, 0]
+            ga01 = g00 * A[i, 0, 1] + g01 * A[i, 1, 1] + g02 * A[i, 2, 1]
+            ga02 = g00 * A[i, 0, 2] + g01 * A[i, 1, 2] + g02 * A[i, 2, 2]
+            ga10 = g10 * A[i, 0, 0] + g11 * A[i, 1, 0] + g12 * A[i, 2, 0]
+            ga11 = g10 * A[i, 0, 1] + g11 * A[i, 1, 1] + g12 * A[i, 2, 1]
+            ga12 = g10 * A[i, 0, 2] + g11 * A[i, 1, 2] + g12 * A[i, 2, 2]
+            ga20 = g20 * A[i, 0, 0] + g21 * A[i, 1, 0] + g22 * A[i, 2, 0]
+            ga21 = g20 * A[i, 0, 1] + g21 * A[i, 1, 1] + g22 * A[i, 2, 1]
+            ga22 = g20 * A[i, 0, 2] + g21 * A[i, 1, 2] + g22 * A[i, 2, 2]
+            trace = (g00 * ga00 + g10 * ga10 + g20 * ga20 + g01 * ga01 + g11 * ga11
+                     + g21 * ga21 + g02 * ga02 + g12 * ga12 + g22 * ga22)
+            energy += 0.5 * ci * max(wsq - trace, 0.0)
+            P00 -= ci * ga00
+            P01 -= ci * ga01
+            P02 -= ci * ga02
+            P10 -= ci * ga10
+            P11 -= ci * ga11
+            P12 -= ci * ga12
+            P20 -= ci * ga20
+            P21 -= ci * ga21
+            P22 -= ci * ga22
+
+        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c ω'_ij (u_j − u_i)
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
@@ -232,21 +260,10 @@ def internal_forces(offsets, indices, d, w, X, u, v, volume, stab_coef, material
             d0 = d[k, 0]
             d1 = d[k, 1]
             d2 = d[k, 2]
-            q0 = P00 * d0 + P01 * d1 + P02 * d2
-            q1 = P10 * d0 + P11 * d1 + P12 * d2
-            q2 = P20 * d0 + P21 * d1 + P22 * d2
-            if ci > 0.0:
-                x0 = X[j, 0] - X[i, 0]
-                x1 = X[j, 1] - X[i, 1]
-                x2 = X[j, 2] - X[i, 2]
-                cw = ci * w[k]
-                r0 = u[j, 0] - u[i, 0] - (g00 * x0 + g01 * x1 + g02 * x2)
-                r1 = u[j, 1] - u[i, 1] - (g10 * x0 + g11 * x1 + g12 * x2)
-                r2 = u[j, 2] - u[i, 2] - (g20 * x0 + g21 * x1 + g22 * x2)
-                energy += 0.5 * cw * (r0 * r0 + r1 * r1 + r2 * r2)
-                q0 += cw * r0
-                q1 += cw * r1
-                q2 += cw * r2
+            cw = ci * w[k]
+            q0 = P00 * d0 + P01 * d1 + P02 * d2 + cw * (u[j, 0] - u[i, 0])
+            q1 = P10 * d0 + P11 * d1 + P12 * d2 + cw * (u[j, 1] - u[i, 1])
+            q2 = P20 * d0 + P21 * d1 + P22 * d2 + cw * (u[j, 2] - u[i, 2])
             out_pair[k, 0] = q0
             out_pair[k, 1] = q1
             out_pair[k, 2] = q2

@@ -76,7 +76,7 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
     """
     _kernels.internal_forces(
-        nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight, nodes.rest_position,
+        nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight, nbr.A,
         nodes.displacement, nodes.velocity, nodes.volume, buffers.stab_coef, nodes.material,
         params, dt, update_plastic, nodes.plastic_strain, buffers.G, buffers.stress,
         buffers.energy, buffers.pair, buffers.self_term,

@@ -58,8 +58,8 @@ def _robust_inverse(A, rcond, out):
 
 
 @njit_parallel
-def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_Ainv, out_d, out_dsum,
-                      out_rank):
+def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_A, out_Ainv, out_d,
+                      out_dsum, out_rank):
     """Moment matrices and MLS derivative vectors for the nodes where ``node_mask`` is set.
 
     A_i = Σ_j ω'_ij X_ij X_ijᵀ,  d_ij = A_i⁻¹ X_ij ω'_ij,  dsum_i = Σ_j d_ij
@@ -102,6 +102,7 @@ def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_Ainv, out_d,
         out_dsum[i, 2] = s2
         for a in range(3):
             for b in range(3):
+                out_A[i, a, b] = A[a, b]
                 out_Ainv[i, a, b] = Ainv[a, b]
 
 

@@ -28,7 +28,8 @@ class Neighborhood:
     indices : (nnz,) int32 neighbour j of each pair
     weight : (nnz,) float64 base weight ω_ij
     transparency_weight : (nnz,) float64 ω'_ij (= ω_ij until a crack cuts the pair)
-    A_inv : (n, 3, 3) float64 (pseudo-)inverse moment matrices [1/m²]
+    A : (n, 3, 3) float64 moment matrices A_i = Σ_j ω'_ij X_ij X_ijᵀ [m²]
+    A_inv : (n, 3, 3) float64 their (pseudo-)inverses [1/m²]
     d : (nnz, 3) float64 shape-derivative vectors d_ij = A_i⁻¹ X_ij ω'_ij [1/m]
     d_sum : (n, 3) float64 Σ_j d_ij [1/m]
     rank : (n,) int8 rank of A_i kept by the robust inverse (3 = well conditioned)
@@ -40,6 +41,7 @@ class Neighborhood:
     indices: np.ndarray
     weight: np.ndarray
     transparency_weight: np.ndarray
+    A: np.ndarray
     A_inv: np.ndarray
     d: np.ndarray
     d_sum: np.ndarray
@@ -75,7 +77,7 @@ class Neighborhood:
         mask = np.ones(n, dtype=np.bool_) if node_mask is None else node_mask
         _kernels.shape_derivatives(
             self.offsets, self.indices, rest_position, self.transparency_weight, RCOND, mask,
-            self.A_inv, self.d, self.d_sum, self.rank,
+            self.A, self.A_inv, self.d, self.d_sum, self.rank,
         )
 
 
@@ -112,6 +114,7 @@ def build_neighborhood(rest_position: np.ndarray, support_radius: np.ndarray,
         indices=indices,
         weight=weight,
         transparency_weight=weight.copy(),
+        A=np.zeros((n, 3, 3)),
         A_inv=np.zeros((n, 3, 3)),
         d=np.zeros((nnz, 3)),
         d_sum=np.zeros((n, 3)),
