@@ -229,8 +229,8 @@ class SimulationSettings(_Strict):
     )
     cfl: Annotated[float, _Range(lo=0, hi=1, lo_open=True)] = Field(
         0.4,
-        description="Time step as a fraction of the stable explicit step "
-        "dt = cfl · min h / c, in (0, 1]; the time step is never set by hand.",
+        description="Time step as a fraction of the stable leap-frog step, which phyxel "
+        "measures on the discretised operator (2/ω_max), in (0, 1]; never set dt by hand.",
     )
     gravity: Vec3 = Field((0.0, -9.81, 0.0), description="Gravitational acceleration [m/s²].")
     seed: Annotated[int, _Range(lo=0)] = Field(
