@@ -35,7 +35,7 @@ def _block(shape=(7, 6, 5), jitter=0.25, seed=0, stabilization=0.1, h_factor=2.0
     nbr = build_neighborhood(X, np.full(n, h_factor * spacing), np.zeros(n, int))
     buffers = ForceBuffers.allocate(n, nbr.pair_count)
     buffers.stab_coef[:] = stabilization_coefficients(stabilization, np.full(n, E_SOFT),
-                                                      nodes.volume, X, nbr)
+                                                      nodes.volume, nbr)
     return nodes, nbr, buffers
 
 
@@ -184,11 +184,18 @@ def _checkerboard_amplitudes(stabilization, steps=1500):
 
 
 def test_stabilization_restores_the_checkerboard_mode_but_not_affine_motion():
-    """Collocation's zero-energy mode: without stabilisation a checkerboard is invisible to G
-    and stays (or drifts); with it the mode is resisted, swinging through zero and back with
-    bounded amplitude. Affine fields feel no stabilisation force at all."""
-    free = _checkerboard_amplitudes(0.0)
-    assert free.min() > 0.9
+    """Collocation's zero-energy mode: without stabilisation an interior checkerboard costs no
+    energy (G = 0 by symmetry); with it the mode is resisted, swinging through zero and back
+    with bounded amplitude. Affine fields feel no stabilisation force at all."""
+    energies = []
+    for stab in (0.0, 0.1):
+        nodes, nbr, buffers = _block(shape=(8, 8, 8), jitter=0.0, stabilization=stab)
+        idx = np.rint(nodes.rest_position / 0.1).astype(int)
+        interior = np.all((idx >= 2) & (idx <= 5), axis=1)
+        nodes.displacement[:, 2] = 1e-4 * (-1.0) ** idx.sum(1)
+        compute_internal_forces(nodes, nbr, _params(), buffers)
+        energies.append(buffers.energy[interior].sum())
+    assert energies[0] < 1e-12 * energies[1]  # a zero-energy mode of plain collocation
     held = _checkerboard_amplitudes(0.1)
     assert held.min() < -0.5 and np.abs(held).max() < 1.2
     for stab in (0.0, 0.3):

@@ -150,7 +150,7 @@ def build_world(scene) -> World:
     buffers = ForceBuffers.allocate(nodes.count, nbr.pair_count)
     young = params[nodes.material, mech.YOUNG]
     buffers.stab_coef[:] = stabilization_coefficients(
-        scene.simulation.stabilization, young, nodes.volume, nodes.rest_position, nbr)
+        scene.simulation.stabilization, young, nodes.volume, nbr)
 
     omega = timestep.max_frequency(nodes, nbr, params, buffers.stab_coef)
     dt_stable = timestep.stable_time_step(omega, float(params[:, mech.DAMPING].max()))

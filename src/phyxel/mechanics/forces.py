@@ -54,17 +54,14 @@ def material_table(materials) -> np.ndarray:
 
 
 def stabilization_coefficients(strength: float, young: np.ndarray, volume: np.ndarray,
-                               rest_position: np.ndarray, nbr: Neighborhood) -> np.ndarray:
+                               nbr: Neighborhood) -> np.ndarray:
     """c_i = κ E_i V_i / Σ_j ω'_ij |X_ij|²  [N/m].
 
     The stabilisation energy ½ c_i Σ_j ω'_ij |r_ij|² then reads κ E V × (weighted mean squared
     non-affine strain), so κ (``simulation.stabilization``) is dimensionless and
     resolution independent. It vanishes for any affine field, hence for rigid motion.
     """
-    src = nbr.sources()
-    X_ij = rest_position[nbr.indices] - rest_position[src]
-    moment = np.bincount(src, weights=nbr.transparency_weight * np.einsum("ij,ij->i", X_ij, X_ij),
-                         minlength=len(volume))
+    moment = np.trace(nbr.A, axis1=1, axis2=2)
     return np.divide(strength * young * volume, moment, out=np.zeros_like(volume),
                      where=moment > 0)
 
