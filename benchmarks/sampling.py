@@ -19,12 +19,12 @@ from phyxel.sampling import sample_surface, sample_volume
 MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
 
 
-def _median_seconds(call, repeats=3):
-    call()
+def _median_seconds(call, *args, repeats=3):
+    call(*args)
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        call()
+        call(*args)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
@@ -40,12 +40,12 @@ def main():
     for name, shape in shapes.items():
         for level in (5, 6):
             nodes = sample_volume(shape, level, np.random.default_rng(0)).count
-            seconds = _median_seconds(lambda: sample_volume(shape, level, np.random.default_rng(0)))
+            seconds = _median_seconds(sample_volume, shape, level, np.random.default_rng(0))
             table.add_row(name, f"volume, level {level}", f"{nodes:,} nodes", f"{seconds:.2f}")
-        seconds = _median_seconds(lambda: sample_surface(shape, 20_000, np.random.default_rng(0)))
+        seconds = _median_seconds(sample_surface, shape, 20_000, np.random.default_rng(0))
         table.add_row(name, "surface", "20,000 surfels", f"{seconds:.2f}")
         points = np.random.default_rng(0).uniform(*shape.bounds, (100_000, 3))
-        seconds = _median_seconds(lambda: shape.signed_distance(points))
+        seconds = _median_seconds(shape.signed_distance, points)
         table.add_row(name, "signed distance", "100,000 points", f"{seconds:.2f}")
     Console().print(table)
 
