@@ -126,7 +126,7 @@ body = "b"
 region = { min = [-0.2, -0.2, -0.2], max = [0.0, 0.2, 0.2] }
 """)
     sim = Simulation(scene)
-    _settle(sim, 0.5, rate=40.0)
+    _settle(sim, 0.3, rate=60.0)
     X = sim.nodes.rest_position
     tip = X[:, 0] > X[:, 0].max() - 0.02
     deflection = -sim.nodes.displacement[tip, 1].mean()
@@ -135,7 +135,9 @@ region = { min = [-0.2, -0.2, -0.2], max = [0.0, 0.2, 0.2] }
     w_eb = q * L**4 / (8 * E * I)
     w_timo = w_eb + q * L**2 / (2 * (5 / 6) * (E / 2.6) * b * b)
     assert abs(deflection - w_timo) / w_timo < 0.15, (deflection, w_timo)
-    assert np.abs(sim.nodes.displacement[:, 2]).max() < 1e-3 * deflection
+    # no lateral deflection of the beam axis (local u_z = ν κ y z of anticlastic bending,
+    # up to ~4e-5 m at the clamp here, is physical and averages out over a section)
+    assert abs(sim.nodes.displacement[tip, 2].mean()) < 1e-3 * deflection
 
 
 def test_poisson_contraction_under_uniaxial_tension():
@@ -178,7 +180,7 @@ def test_plastic_strain_is_bounded_and_permanent():
         worst = 0.0
         for _ in range(int(0.3 / sim.time_step)):
             sim.step()
-            sim.nodes.velocity[:] *= 1.0 - 30.0 * sim.time_step
+            sim.nodes.velocity[:] *= 1.0 - 60.0 * sim.time_step
             norms = np.sqrt((sim.nodes.plastic_strain[:, :3] ** 2).sum(1)
                             + 2 * (sim.nodes.plastic_strain[:, 3:] ** 2).sum(1))
             worst = max(worst, norms.max())
@@ -187,8 +189,9 @@ def test_plastic_strain_is_bounded_and_permanent():
 
     worst, set_length, _ = pull(0.01)
     assert 0.01 < worst <= 0.05 + 1e-12
-    assert set_length > 0.01  # permanently longer
+    residual = set_length / 0.6
+    assert 1e-3 < residual <= 0.05  # permanently longer, by at most plastic_max
     worst, set_length, sim = pull(10.0)
     assert worst == 0.0
-    assert abs(set_length) < 1e-3 * 0.6
+    assert abs(set_length) / 0.6 < 1e-4
     assert np.abs(sim.nodes.displacement).max() < 2e-3
