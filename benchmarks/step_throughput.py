@@ -20,7 +20,7 @@ from rich.table import Table
 
 from phyxel.contact.obstacles import ObstacleSet, obstacle_forces
 from phyxel.integrate.constraints import ConstraintSet, apply_constraints
-from phyxel.integrate.leapfrog import drift, kick
+from phyxel.integrate.leapfrog import kick, kick_drift
 from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.forces import ForceBuffers, compute_internal_forces
 from phyxel.mls.neighborhood import build_neighborhood
@@ -49,8 +49,7 @@ def make_block(shape, spacing=0.02, seed=0):
 
 def full_step(nodes, nbr, params, buffers, obstacles, contact, dt):
     g = np.array([0.0, -9.81, 0.0])
-    kick(nodes, buffers.force, contact, g, 0.5 * dt)
-    drift(nodes, dt)
+    kick_drift(nodes, buffers.force, contact, g, dt)
     apply_constraints(nodes, ConstraintSet.empty(), 0.0)
     contact[:] = 0.0
     obstacle_forces(nodes, obstacles, dt, contact)

@@ -138,7 +138,8 @@ def test_obstacle_forces_match_numpy():
     friction = np.array([0.5, 0.3, 0.0])
     k, c, dt = 1e4, 20.0, 1e-3
     out = np.zeros((n, 3))
-    contact_kernels.obstacle_forces(x, v, mass, radius, np.full(n, -1, np.int32), kinds, geo,
+    contact_kernels.obstacle_forces(x - 0.1, np.full_like(x, 0.1), v, mass, radius,
+                                    np.full(n, -1, np.int32), kinds, geo,
                                     friction, k, c, dt, out)
 
     def sdf(o, p):

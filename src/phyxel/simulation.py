@@ -23,7 +23,7 @@ from scipy.sparse.csgraph import connected_components
 from phyxel.builder import World, build_world
 from phyxel.contact.obstacles import obstacle_forces
 from phyxel.integrate.constraints import apply_constraints
-from phyxel.integrate.leapfrog import drift, kick
+from phyxel.integrate.leapfrog import kick, kick_drift
 from phyxel.mechanics.forces import compute_internal_forces
 from phyxel.mls.embedding import deform
 
@@ -156,8 +156,7 @@ class Simulation:
         """Advance one time step Δt."""
         w, model = self._world, self.model
         half = 0.5 * model.time_step
-        kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
-        drift(w.nodes, model.time_step)
+        kick_drift(w.nodes, w.buffers.force, w.contact_force, model.gravity, model.time_step)
         w.time += model.time_step
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)

@@ -67,19 +67,22 @@ def _obstacle_sdf(kind, geo, x0, x1, x2, out_n):
 
 
 @njit_parallel
-def obstacle_forces(x, v, mass, contact_radius, constraint, kind, geometry, friction,
+def obstacle_forces(X, u, v, mass, contact_radius, constraint, kind, geometry, friction,
                     stiffness, damping, dt, out_force):
-    """Add penalty contact forces [N] to ``out_force``; returns nothing.
+    """Add penalty contact forces [N] at the positions x = X + u to ``out_force``.
 
     stiffness : k [1/s²] and damping : c [1/s], both per unit mass.
     """
-    n = x.shape[0]
+    n = X.shape[0]
     for i in prange(n):
         if constraint[i] >= 0:
             continue
         normal = np.empty(3)
+        x0 = X[i, 0] + u[i, 0]
+        x1 = X[i, 1] + u[i, 1]
+        x2 = X[i, 2] + u[i, 2]
         for o in range(kind.shape[0]):
-            phi = _obstacle_sdf(kind[o], geometry[o], x[i, 0], x[i, 1], x[i, 2], normal)
+            phi = _obstacle_sdf(kind[o], geometry[o], x0, x1, x2, normal)
             phi -= contact_radius[i]
             if phi >= 0.0:
                 continue

@@ -61,7 +61,8 @@ def obstacle_forces(nodes, obstacles: ObstacleSet, dt: float, out_force: np.ndar
         return
     omega = CONTACT_OMEGA_DT / dt
     _kernels.obstacle_forces(
-        nodes.position, nodes.velocity, nodes.mass, nodes.contact_radius, nodes.constraint,
+        nodes.rest_position, nodes.displacement, nodes.velocity, nodes.mass,
+        nodes.contact_radius, nodes.constraint,
         obstacles.kind, obstacles.geometry, obstacles.friction, omega * omega,
         2.0 * CONTACT_DAMPING_RATIO * omega, dt, out_force,
     )

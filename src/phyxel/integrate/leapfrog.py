@@ -7,7 +7,7 @@ import numpy as np
 
 from phyxel.integrate import _kernels
 
-__all__ = ["kick", "drift"]
+__all__ = ["kick", "drift", "kick_drift"]
 
 
 def kick(nodes, internal_force: np.ndarray, external_force: np.ndarray, gravity: np.ndarray,
@@ -20,3 +20,10 @@ def kick(nodes, internal_force: np.ndarray, external_force: np.ndarray, gravity:
 def drift(nodes, dt: float) -> None:
     """Full-step displacement update u += Δt v."""
     _kernels.drift(nodes.displacement, nodes.velocity, dt)
+
+
+def kick_drift(nodes, internal_force: np.ndarray, external_force: np.ndarray,
+               gravity: np.ndarray, dt: float) -> None:
+    """The first half-kick and the drift of a step, fused into one pass over the nodes."""
+    _kernels.kick_drift(nodes.displacement, nodes.velocity, internal_force, external_force,
+                        nodes.mass, gravity, 0.5 * dt, dt, nodes.constraint)

@@ -31,7 +31,7 @@ def sym_norm(e0, e1, e2, e3, e4, e5):
     return np.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + 2.0 * (e3 * e3 + e4 * e4 + e5 * e5))
 
 
-@njit_parallel
+@njit_parallel(fastmath={"contract", "arcp", "nsz"})
 def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material, params,
                     dt, update_plastic, plastic_strain, out_G, out_stress, out_energy,
                     out_pair, out_self):
