@@ -12,18 +12,18 @@ from tests.physics_scenes import box_scene, material
 def test_twisting_constraints_carry_their_nodes_rigidly():
     """Both ends of a bar turn by ±ω t about its axis; the middle twists in between."""
     omega = 2.0
-    ends = """
+    ends = f"""
 [[constraints]]
 kind = "moving"
 body = "b"
 region = { min = [-0.5, -0.2, -0.2], max = [-0.35, 0.2, 0.2] }
-angular_velocity = [%s, 0.0, 0.0]
+angular_velocity = [{omega}, 0.0, 0.0]
 [[constraints]]
 kind = "moving"
 body = "b"
 region = { min = [0.35, -0.2, -0.2], max = [0.5, 0.2, 0.2] }
-angular_velocity = [%s, 0.0, 0.0]
-""" % (omega, -omega)
+angular_velocity = [{-omega}, 0.0, 0.0]
+"""
     sim = Simulation(box_scene((0.8, 0.1, 0.1), 4, mat=material(young=1e5), constraints=ends))
     sim.advance(0.2)
     X, x = sim.nodes.rest_position, sim.nodes.position
