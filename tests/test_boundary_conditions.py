@@ -16,12 +16,12 @@ def test_twisting_constraints_carry_their_nodes_rigidly():
 [[constraints]]
 kind = "moving"
 body = "b"
-region = { min = [-0.5, -0.2, -0.2], max = [-0.35, 0.2, 0.2] }
+region = {{ min = [-0.5, -0.2, -0.2], max = [-0.35, 0.2, 0.2] }}
 angular_velocity = [{omega}, 0.0, 0.0]
 [[constraints]]
 kind = "moving"
 body = "b"
-region = { min = [0.35, -0.2, -0.2], max = [0.5, 0.2, 0.2] }
+region = {{ min = [0.35, -0.2, -0.2], max = [0.5, 0.2, 0.2] }}
 angular_velocity = [{-omega}, 0.0, 0.0]
 """
     sim = Simulation(box_scene((0.8, 0.1, 0.1), 4, mat=material(young=1e5), constraints=ends))
