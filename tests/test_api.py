@@ -36,9 +36,6 @@ def test_surfels_follow_an_affine_deformation_exactly():
     b = np.array([0.1, -0.2, 0.3])
     X = sim.nodes.rest_position
     sim.nodes.displacement[:] = X @ F.T + b - X
-    sim.step()  # refreshes the gradients (a tiny step of motion)
-    sim.nodes.displacement[:] = X @ F.T + b - X
-    sim._update_forces()
     P = sim.surfels.rest_position
     position, normal = sim.surfels.deformed()
     np.testing.assert_allclose(position, P @ F.T + b, atol=1e-10)
@@ -53,5 +50,8 @@ def test_energy_and_fragments():
     sim = _sim()
     energy = sim.energy()
     assert set(energy) >= {"kinetic", "elastic", "gravity"}
+    assert energy["elastic"] == 0.0
+    sim.nodes.displacement[:, 0] = 0.01 * sim.nodes.rest_position[:, 0]  # a 1% stretch
+    assert sim.energy()["elastic"] > 0.0  # the energy of the state as it is now
     assert np.all(sim.fragments() == 0)
     assert sim.crack_fronts == []

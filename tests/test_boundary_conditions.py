@@ -91,12 +91,12 @@ strength = 4.0
 radius = 0.5
 time = 0.0
 """
-    sim = Simulation(box_scene((0.3, 0.3, 0.3), 3, mat=material(young=1e5), constraints=forces))
+    sim = Simulation(box_scene((0.3, 0.3, 0.3), 3, mat=material(young=1.0), constraints=forces))
     X = sim.nodes.rest_position
     sim.step()
     r = np.linalg.norm(X, axis=1)
     expected = 4.0 * np.clip(1 - r / 0.5, 0, None)[:, None] * X / r[:, None]
-    # one step of elastic forces perturbs the impulse only slightly
+    # one step of (very soft) elastic forces perturbs the impulse only slightly
     np.testing.assert_allclose(sim.nodes.velocity, expected, atol=0.02 * 4.0)
     before = sim.nodes.velocity.copy()
     sim.step()

@@ -151,10 +151,9 @@ def test_volume_term_gives_bulk_pressure():
     S = ref.from_voigt(buffers.stress[centre])
     sigma_elastic = F @ S @ F.T / J
     k_bulk = LAM + 2 * MU / 3
-    expected_total = (k_bulk * 3 * e + kv * (J - 1))
-    # the elastic part alone is the bulk response; the volume term adds k_v (J − 1)
+    # the elastic part alone is the bulk response (the volume term's pressure k_v (J − 1)
+    # follows from its energy below, and forces = −∇energy is tested separately)
     assert abs(sigma_elastic[0, 0] - k_bulk * 3 * e) < 2e-3 * k_bulk * 3 * e
-    assert expected_total > sigma_elastic[0, 0]
     # the volume energy is ½ k_v (J − 1)² V on top of the elastic energy
     energy_without = buffers.energy[centre]
     compute_internal_forces(nodes, nbr, _params(kv=0.0), buffers)

@@ -44,7 +44,8 @@ def test_damping_keeps_momentum_and_leaves_rigid_rotation_alone():
         sim.step()
     p1, L1 = momentum(sim)
     assert np.linalg.norm(L1 - L0) < 1e-10 * np.linalg.norm(L0)
-    assert np.linalg.norm(p1 - p0) < 1e-12 * np.linalg.norm(L0)
+    speed_sum = float((sim.nodes.mass * np.linalg.norm(sim.nodes.velocity, axis=1)).sum())
+    assert np.linalg.norm(p1 - p0) < 1e-12 * speed_sum
     energy = sim.energy()
     # the centrifugal stretch takes a little energy; rigid rotation itself is not damped
     assert energy["kinetic"] > 0.99 * e0

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
-from phyxel.geometry import make_shape
+from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
 from phyxel.integrate.constraints import ConstraintSet, apply_constraints
 from phyxel.mechanics import _kernels as mech
@@ -48,6 +48,7 @@ class World:
     time: float = 0.0
     step_count: int = 0
     fired: set[int] = field(default_factory=set)
+    scratch: ForceBuffers | None = None
 
 
 @dataclass
@@ -60,10 +61,15 @@ class _BodySamples:
 def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int,
                  density: float) -> _BodySamples:
     """Nodes and surfels of one body in world coordinates (rest space = world at t = 0)."""
-    shape = make_shape(_shape_spec(body.shape, scene.base_dir))
-    rng = np.random.default_rng([scene.simulation.seed, index])
-    volume = sample_volume(shape, body.resolution, rng)
-    surface = sample_surface(shape, body.surfels, rng)
+    try:
+        shape = make_shape(_shape_spec(body.shape, scene.base_dir))
+        rng = np.random.default_rng([scene.simulation.seed, index])
+        volume = sample_volume(shape, body.resolution, rng)
+        surface = sample_surface(shape, body.surfels, rng)
+    except ValueError as error:  # GeometryError included: say which body
+        raise GeometryError(
+            f"bodies[{index}] ('{body.name}', resolution {body.resolution}): {error}"
+        ) from None
     R = Rotation.from_euler("xyz", body.rotation, degrees=True).as_matrix()
     offset = np.asarray(body.position, dtype=float)
     X = volume.position @ R.T + offset
@@ -173,7 +179,8 @@ def build_world(scene) -> World:
         explosions=explosions, frames=scene.simulation.frames, fps=scene.simulation.fps,
         cfl=scene.simulation.cfl, stabilization=scene.simulation.stabilization,
         seed=scene.simulation.seed, time_step=frame_time / substeps, substeps=substeps,
-        stable_time_step=dt_stable, speed_limit=SPEED_LIMIT_FACTOR * (wave + prescribed),
+        stable_time_step=dt_stable, undamped_time_step=timestep.stable_time_step(omega, 0.0),
+        speed_limit=SPEED_LIMIT_FACTOR * (wave + prescribed),
     )
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)))

@@ -17,6 +17,8 @@ from rich.logging import RichHandler
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from phyxel.integrate.timestep import wave_speed_time_step
+
 __all__ = ["main"]
 
 EXIT_USER_ERROR = 2
@@ -52,10 +54,12 @@ def _memory_bytes(sim) -> int:
     return total
 
 
-def _size_table(sim) -> Table:
+def _size_table(sim, frames: int | None = None) -> Table:
     model = sim.model
     table = Table(title=f"scene '{model.name}'", show_header=False)
     nbr = sim.neighborhood
+    rule_of_thumb = wave_speed_time_step(sim.nodes.support_radius, model.material_params,
+                                         model.density, sim.nodes.material)
     rows = [
         ("nodes", f"{sim.nodes.count:,}"),
         ("surfels", f"{sim.surfels.count:,}"),
@@ -64,9 +68,14 @@ def _size_table(sim) -> Table:
         ("time step", f"{model.time_step:.3e} s (cfl {model.cfl} × stable "
                       f"{model.stable_time_step:.3e} s)"),
         ("steps per frame", f"{model.substeps} at {model.fps:g} fps"),
-        ("frames", f"{model.frames}"),
+        ("rule-of-thumb step", f"{rule_of_thumb:.3e} s (min h / c, for comparison)"),
+        ("frames", f"{frames or model.frames}"),
         ("memory", f"{_memory_bytes(sim) / 2**20:.1f} MiB"),
     ]
+    if model.stable_time_step < 0.5 * model.undamped_time_step:
+        rows.append(("note", f"damping limits the step: without it the stable step is "
+                             f"{model.undamped_time_step:.3e} s; a smaller material damping "
+                             "runs faster"))
     for key, value in rows:
         table.add_row(key, value)
     return table
@@ -95,7 +104,7 @@ def _cmd_run(args) -> int:
     sim = _load(args.scene)
     frames = args.frames or sim.model.frames
     out = args.output or sim.scene.output_directory()
-    console.print(_size_table(sim))
+    console.print(_size_table(sim, frames))
     walls: list[float] = []
     columns = (TextColumn("frame {task.completed}/{task.total}"), BarColumn(),
                TextColumn("t = {task.fields[sim_time]:.3f} s"),
@@ -145,6 +154,10 @@ def main(argv: list[str] | None = None) -> int:
         return {"run": _cmd_run, "info": _cmd_info}[args.command](args)
     except (SceneError, GeometryError) as error:
         console.print(f"[red]error:[/] {error}", highlight=False)
+        return EXIT_USER_ERROR
+    except OSError as error:  # an unwritable or clashing output path, a full disk
+        console.print(f"[red]error:[/] {error.strerror or error}: {error.filename or ''}",
+                      highlight=False)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         console.print("interrupted; frames written so far are kept")

@@ -32,6 +32,7 @@ class Model:
 
     material_params : (m, 8) kernel table (``mechanics._kernels.MATERIAL_COLUMNS``)
     density : (m,) [kg/m³]; gravity : (3,) [m/s²]; time_step [s]; substeps per frame;
+    stable_time_step : the leap-frog limit [s] with damping, undamped_time_step without;
     stabilization : κ, the dimensionless zero-energy-mode stabilisation strength.
     """
 
@@ -51,6 +52,7 @@ class Model:
     time_step: float
     substeps: int
     stable_time_step: float
+    undamped_time_step: float
     speed_limit: float
 
     @property

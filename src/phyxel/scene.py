@@ -265,7 +265,7 @@ class Material(_Strict):
         0.0, description="Rate at which strain beyond the yield becomes plastic [1/s], >= 0."
     )
     plastic_max: NonNegative = Field(
-        0.0, description="Largest norm of the plastic strain, dimensionless, >= 0."
+        0.0, description="Largest norm of the plastic strain, dimensionless, >= 0; 0 = no cap."
     )
     fracture_threshold: Annotated[
         float,
@@ -330,7 +330,8 @@ class CylinderShape(_Strict):
 
 
 class MeshShape(_Strict):
-    """Closed triangle mesh from a file, placed with its own origin at the body position."""
+    """Closed triangle mesh from a file, scaled, with its bounding-box centre at the body
+    position (and rotated about it)."""
 
     kind: Literal["mesh"] = "mesh"
     path: str = Field(

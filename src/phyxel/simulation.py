@@ -24,7 +24,7 @@ from phyxel.builder import World, build_world
 from phyxel.contact.obstacles import obstacle_forces
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
-from phyxel.mechanics.forces import compute_internal_forces
+from phyxel.mechanics.forces import ForceBuffers, compute_internal_forces, displacement_gradients
 from phyxel.mls.embedding import deform
 
 __all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
@@ -66,10 +66,12 @@ class SurfelView:
         return self._world.surfels.rest_position
 
     def deformed(self) -> tuple[np.ndarray, np.ndarray]:
-        """World positions (k, 3) [m] and unit normals (k, 3), computed together."""
+        """World positions (k, 3) [m] and unit normals (k, 3) of the current displacement
+        (gradients are recomputed, so edits of ``nodes.displacement`` show at once)."""
         w = self._world
+        gradient = displacement_gradients(w.nodes, w.neighborhood)
         return deform(w.embedding, w.surfels.rest_position, w.surfels.rest_normal,
-                      w.nodes.rest_position, w.nodes.displacement, w.buffers.G)
+                      w.nodes.rest_position, w.nodes.displacement, gradient)
 
     def position(self) -> np.ndarray:
         """(k, 3) float64 world positions [m]."""
@@ -156,18 +158,18 @@ class Simulation:
         """Advance one time step Δt."""
         w, model = self._world, self.model
         half = 0.5 * model.time_step
+        self._fire_explosions()
         kick_drift(w.nodes, w.buffers.force, w.contact_force, model.gravity, model.time_step)
         w.time += model.time_step
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)
-        self._fire_explosions()
         self._update_forces(update_plastic=True)
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
 
     def _fire_explosions(self) -> None:
         w = self._world
         for index, blast in enumerate(self.model.explosions):
-            if index in w.fired or w.time + 1e-12 < blast.time:
+            if index in w.fired or w.time + 0.5 * self.model.time_step < blast.time:
                 continue
             w.fired.add(index)
             offset = w.nodes.position - blast.center
@@ -190,13 +192,18 @@ class Simulation:
 
     # --- diagnostics ----------------------------------------------------------------------
     def energy(self) -> dict[str, float]:
-        """Kinetic, elastic (incl. volume and stabilisation) and gravitational energy [J]."""
+        """Kinetic, elastic (incl. volume and stabilisation) and gravitational energy [J] of
+        the current state."""
         w = self._world
         nodes = w.nodes
+        if w.scratch is None:
+            w.scratch = ForceBuffers.allocate(nodes.count, w.neighborhood.pair_count)
+            w.scratch.stab_coef[:] = w.buffers.stab_coef
+        compute_internal_forces(nodes, w.neighborhood, self.model.material_params, w.scratch)
         kinetic = 0.5 * float(np.sum(nodes.mass * np.einsum("ij,ij->i", nodes.velocity,
                                                               nodes.velocity)))
         gravity = -float(np.sum(nodes.mass * (nodes.position @ self.model.gravity)))
-        elastic = float(w.buffers.energy.sum())
+        elastic = float(w.scratch.energy.sum())
         return {"kinetic": kinetic, "elastic": elastic, "gravity": gravity,
                 "total": kinetic + elastic + gravity}
 
@@ -220,11 +227,12 @@ class Simulation:
                 "(very high volume_stiffness or young) or an explosive initial condition."
             )
         speed = float(np.linalg.norm(nodes.velocity, axis=1).max(initial=0.0))
-        if speed > self.model.speed_limit:
+        limit = self.model.speed_limit + float(np.linalg.norm(self.model.gravity)) * self.time
+        if speed > limit:
             node = int(np.argmax(np.linalg.norm(nodes.velocity, axis=1)))
             raise SimulationBlowUp(
                 f"frame {frame} (t = {self.time:.4g} s): node {node} moves at {speed:.3g} m/s, "
-                f"beyond the plausible limit {self.model.speed_limit:.3g} m/s. Likely cause: "
+                f"beyond the plausible limit {limit:.3g} m/s. Likely cause: "
                 "instability (lower simulation.cfl, add damping) or a deep obstacle "
                 "penetration at start."
             )
@@ -252,24 +260,30 @@ class Simulation:
 
         frame_count = self.model.frames if frames is None else frames
         directory = Path(out_dir) if out_dir is not None else self.scene.output_directory()
-        run = RunDirectory.create(directory, self, command=command)
-        record = self.stats(0, 0.0, 0)
-        run.write_frame(0, self, record)
-        if progress:
-            progress(record)
-        for frame in range(1, frame_count + 1):
-            start = wallclock.perf_counter()
-            for _ in range(self.model.substeps):
-                self.step()
-            wall = wallclock.perf_counter() - start
-            try:
-                self.check_health(frame)
-            except SimulationBlowUp as error:
-                run.close(status="blew up", message=str(error))
-                raise
-            record = self.stats(frame, wall, self.model.substeps)
-            run.write_frame(frame, self, record)
+        run = RunDirectory.create(directory, self, command=command, frames=frame_count)
+        try:
+            record = self.stats(0, 0.0, 0)
+            run.write_frame(0, self, record)
             if progress:
                 progress(record)
+            for frame in range(1, frame_count + 1):
+                start = wallclock.perf_counter()
+                for _ in range(self.model.substeps):
+                    self.step()
+                wall = wallclock.perf_counter() - start
+                self.check_health(frame)
+                record = self.stats(frame, wall, self.model.substeps)
+                run.write_frame(frame, self, record)
+                if progress:
+                    progress(record)
+        except SimulationBlowUp as error:
+            run.close(status="blew up", message=str(error))
+            raise
+        except KeyboardInterrupt:
+            run.close(status="interrupted")
+            raise
+        except Exception as error:
+            run.close(status="failed", message=f"{type(error).__name__}: {error}")
+            raise
         run.close(status="complete")
         return directory

@@ -55,7 +55,8 @@ class RunDirectory:
         self._stats = open(path / "stats.jsonl", "w", encoding="utf-8")  # noqa: SIM115
 
     @classmethod
-    def create(cls, path: str | Path, sim, command: str = "") -> RunDirectory:
+    def create(cls, path: str | Path, sim, command: str = "",
+               frames: int | None = None) -> RunDirectory:
         path = Path(path)
         (path / "frames").mkdir(parents=True, exist_ok=True)
         for old in path.glob("frames/*_[0-9][0-9][0-9][0-9].*"):
@@ -67,7 +68,8 @@ class RunDirectory:
             "nodes": sim.nodes.count, "surfels": sim.surfels.count,
             "time_step": model.time_step, "substeps_per_frame": model.substeps,
             "stable_time_step": model.stable_time_step, "fps": model.fps,
-            "frames_planned": model.frames, "frames_written": 0, "status": "running",
+            "frames_planned": model.frames if frames is None else frames,
+            "frames_written": 0, "status": "running",
             "sheets": [{"index": s.index, "kind": s.kind, "body": s.body, "crack": s.crack,
                         "creases": list(s.creases)} for s in sim.sheets],
         }
@@ -98,8 +100,7 @@ class RunDirectory:
         self._stats.write(json.dumps(record) + "\n")
         self._stats.flush()
         self.manifest["frames_written"] = frame + 1
-        if frame % 10 == 0:
-            self._write_manifest()
+        self._write_manifest()
 
     def close(self, status: str, message: str | None = None) -> None:
         """Finish the manifest (status, end time, message) and close the stats file."""

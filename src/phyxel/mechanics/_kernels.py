@@ -146,7 +146,7 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
                 p5 += rate * (e5 - p5)
             pn = sym_norm(p0, p1, p2, p3, p4, p5)
             pmax = params[m, PLASTIC_MAX]
-            if pn > pmax:
+            if pmax > 0.0 and pn > pmax:
                 s = pmax / pn
                 p0 *= s
                 p1 *= s

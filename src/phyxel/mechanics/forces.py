@@ -10,10 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from phyxel.mechanics import _kernels
+from phyxel.mls._kernels import displacement_gradients as displacement_gradients_kernel
 from phyxel.mls.neighborhood import Neighborhood
 
-__all__ = ["ForceBuffers", "compute_internal_forces", "stabilization_coefficients",
-           "material_table"]
+__all__ = ["ForceBuffers", "compute_internal_forces", "displacement_gradients",
+           "stabilization_coefficients", "material_table"]
 
 
 @dataclass
@@ -81,3 +82,10 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     _kernels.gather_forces(nbr.incoming_offsets, nbr.incoming_pairs, buffers.pair,
                            buffers.self_term, buffers.force)
     return buffers.force
+
+
+def displacement_gradients(nodes, nbr: Neighborhood) -> np.ndarray:
+    """(n, 3, 3) float64 ∂u/∂X at the nodes for the current displacement (a new array)."""
+    G = np.empty((nodes.count, 3, 3))
+    displacement_gradients_kernel(nbr.offsets, nbr.indices, nbr.d, nodes.displacement, G)
+    return G

@@ -69,7 +69,7 @@ class Neighborhood:
             out=np.zeros_like(self.weight),
             where=self.weight > 0,
         )
-        return np.add.reduceat(ratio, self.offsets[:-1]) * (np.diff(self.offsets) > 0)
+        return np.bincount(self.sources(), weights=ratio, minlength=len(self.offsets) - 1)
 
     def refresh(self, rest_position: np.ndarray, node_mask: np.ndarray | None = None) -> None:
         """Recompute A⁻¹, d_ij and Σ d_ij (for the masked nodes only, if a mask is given)."""

@@ -46,7 +46,7 @@ __all__ = [
 SUBSAMPLES = 3
 """Sub-samples per axis used to estimate the inside fraction of a cell cut by the surface."""
 
-MIN_NEIGHBORS = 8
+MIN_NEIGHBORS = 12
 """Fewest neighbours within h_i a node may have."""
 
 MAX_NEIGHBORS = 40
@@ -264,7 +264,8 @@ def _place_nodes(shape: Shape, leaves: _Leaves, rng: np.random.Generator):
     node_leaf = np.flatnonzero(has_node)
     if len(node_leaf) == 0:
         raise ValueError(
-            f"no octree cell of {shape!r} is inside the solid; raise the octree level"
+            f"no octree cell of {shape!r} has its centre inside the solid at this level; "
+            "raise the body's resolution (octree level) or enlarge its thinnest part"
         )
     position = position[node_leaf]
     volume = fraction[node_leaf] * size[node_leaf] ** 3
