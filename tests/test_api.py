@@ -55,3 +55,16 @@ def test_energy_and_fragments():
     assert sim.energy()["elastic"] > 0.0  # the energy of the state as it is now
     assert np.all(sim.fragments() == 0)
     assert sim.crack_fronts == []
+
+
+def test_advance_reports_a_blow_up():
+    import dataclasses
+
+    import pytest
+
+    sim = _sim()
+    sim.model = dataclasses.replace(sim.model, time_step=sim.model.time_step * 10)
+    sim._world.model = sim.model
+    sim.nodes.velocity[:] = np.random.default_rng(0).normal(size=sim.nodes.velocity.shape)
+    with pytest.raises(phyxel.SimulationBlowUp, match="t = "):
+        sim.advance(200 * sim.time_step)

@@ -188,6 +188,7 @@ class Simulation:
         steps = max(0, int(round(duration / self.model.time_step)))
         for _ in range(steps):
             self.step()
+        self.check_health()
         return steps
 
     # --- diagnostics ----------------------------------------------------------------------
@@ -217,12 +218,14 @@ class Simulation:
         self._world.nodes.fragment[:] = labels
         return labels
 
-    def check_health(self, frame: int) -> None:
+    def check_health(self, frame: int | None = None) -> None:
         """Raise SimulationBlowUp if the state is non-finite or runs away."""
         nodes = self.nodes
+        where = f"t = {self.time:.4g} s" if frame is None else \
+            f"frame {frame} (t = {self.time:.4g} s)"
         if not (np.isfinite(nodes.displacement).all() and np.isfinite(nodes.velocity).all()):
             raise SimulationBlowUp(
-                f"frame {frame} (t = {self.time:.4g} s): positions or velocities became NaN/inf. "
+                f"{where}: positions or velocities became NaN/inf. "
                 "Likely cause: an unstable time step (lower simulation.cfl), an extreme material "
                 "(very high volume_stiffness or young) or an explosive initial condition."
             )
@@ -231,7 +234,7 @@ class Simulation:
         if speed > limit:
             node = int(np.argmax(np.linalg.norm(nodes.velocity, axis=1)))
             raise SimulationBlowUp(
-                f"frame {frame} (t = {self.time:.4g} s): node {node} moves at {speed:.3g} m/s, "
+                f"{where}: node {node} moves at {speed:.3g} m/s, "
                 f"beyond the plausible limit {limit:.3g} m/s. Likely cause: "
                 "instability (lower simulation.cfl, add damping) or a deep obstacle "
                 "penetration at start."
