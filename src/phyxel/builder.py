@@ -17,7 +17,7 @@ from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
 from phyxel.integrate.constraints import ConstraintSet, apply_constraints
 from phyxel.mechanics import _kernels as mech
-from phyxel.mechanics.forces import ForceBuffers, material_table, stabilization_coefficients
+from phyxel.mechanics.forces import ForceBuffers, material_table, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
 from phyxel.mls.neighborhood import Neighborhood, build_neighborhood
 from phyxel.model import Explosion, Model
@@ -49,6 +49,7 @@ class World:
     step_count: int = 0
     fired: set[int] = field(default_factory=set)
     scratch: ForceBuffers | None = None
+    crack_surfaces: list = field(default_factory=list)
 
 
 @dataclass
@@ -154,9 +155,7 @@ def build_world(scene) -> World:
     embedding = build_embedding(surfels.rest_position, surfels.body, nodes.rest_position,
                                 nodes.support_radius, nodes.body)
     buffers = ForceBuffers.allocate(nodes.count, nbr.pair_count)
-    young = params[nodes.material, mech.YOUNG]
-    buffers.stab_coef[:] = stabilization_coefficients(
-        scene.simulation.stabilization, young, nodes.volume, nbr)
+    buffers.stab_coef[:] = node_stabilization(scene.simulation.stabilization, params, nodes, nbr)
 
     omega = timestep.max_frequency(nodes, nbr, params, buffers.stab_coef)
     dt_stable = timestep.stable_time_step(omega, float(params[:, mech.DAMPING].max()))

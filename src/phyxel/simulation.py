@@ -17,15 +17,22 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import csr_matrix
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from phyxel.builder import World, build_world
 from phyxel.contact.obstacles import obstacle_forces
+from phyxel.fracture.surface import CrackSurface
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
-from phyxel.mechanics.forces import ForceBuffers, compute_internal_forces, displacement_gradients
+from phyxel.mechanics.forces import (
+    ForceBuffers,
+    compute_internal_forces,
+    displacement_gradients,
+    node_stabilization,
+)
 from phyxel.mls.embedding import deform
+from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 
 __all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
 
@@ -146,6 +153,28 @@ class Simulation:
         """(n, 3, 3) float64 ∂u/∂X at the nodes."""
         return self._world.buffers.G
 
+    def add_crack_surface(self, surface: CrackSurface) -> np.ndarray:
+        """Cut the material along a rest-space crack surface (a prescribed crack).
+
+        Node pairs and surfel embeddings that cross it are cut by the transparency method;
+        shape functions of the affected nodes are rebuilt. Returns the (n,) bool mask of the
+        nodes whose neighbourhood changed.
+        """
+        w = self._world
+        nodes = w.nodes
+        w.crack_surfaces.append(surface)
+        changed = cut_neighborhood(w.neighborhood, nodes.rest_position, nodes.support_radius,
+                                   [surface])
+        cut_embedding(w.embedding, w.surfels.rest_position, nodes.rest_position,
+                      nodes.support_radius, [surface])
+        w.buffers.stab_coef[:] = node_stabilization(self.model.stabilization,
+                                                    self.model.material_params, nodes,
+                                                    w.neighborhood)
+        if w.scratch is not None:
+            w.scratch.stab_coef[:] = w.buffers.stab_coef
+        self._update_forces()
+        return changed
+
     # --- the pipeline -------------------------------------------------------------------
     def _update_forces(self, update_plastic: bool = False) -> None:
         w = self._world
@@ -213,7 +242,8 @@ class Simulation:
         nbr = self._world.neighborhood
         n = self.nodes.count
         live = nbr.transparency_weight > 0
-        graph = csr_matrix((live.astype(np.int8), nbr.indices, nbr.offsets), shape=(n, n))
+        graph = coo_matrix((np.ones(int(live.sum()), np.int8),
+                            (nbr.sources()[live], nbr.indices[live])), shape=(n, n))
         _, labels = connected_components(graph, directed=True, connection="weak")
         self._world.nodes.fragment[:] = labels
         return labels

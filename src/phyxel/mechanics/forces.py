@@ -14,6 +14,7 @@ from phyxel.mls._kernels import displacement_gradients as displacement_gradients
 from phyxel.mls.neighborhood import Neighborhood
 
 __all__ = ["ForceBuffers", "compute_internal_forces", "displacement_gradients",
+           "node_stabilization",
            "stabilization_coefficients", "material_table"]
 
 
@@ -65,6 +66,12 @@ def stabilization_coefficients(strength: float, young: np.ndarray, volume: np.nd
     moment = np.trace(nbr.A, axis1=1, axis2=2)
     return np.divide(strength * young * volume, moment, out=np.zeros_like(volume),
                      where=moment > 0)
+
+
+def node_stabilization(strength: float, params: np.ndarray, nodes, nbr: Neighborhood):
+    """(n,) float64 c_i of every node from the material table (see the function above)."""
+    young = params[nodes.material, _kernels.YOUNG]
+    return stabilization_coefficients(strength, young, nodes.volume, nbr)
 
 
 def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffers: ForceBuffers,

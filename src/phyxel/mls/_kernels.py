@@ -199,3 +199,86 @@ def deform_points(offsets, indices, w, P, Pn, X, u, G, out_x, out_n):
             out_n[p, 0] = n0
             out_n[p, 1] = n1
             out_n[p, 2] = n2
+
+
+@njit
+def segment_triangle(p0, p1, a, b, c, out_point):
+    """Intersection parameter t ∈ [0, 1] of the segment p0→p1 with triangle abc, or −1
+    (Möller–Trumbore); writes the intersection point."""
+    e1 = b - a
+    e2 = c - a
+    d = p1 - p0
+    pv = np.cross(d, e2)
+    det = np.dot(e1, pv)
+    if abs(det) < 1e-300:
+        return -1.0
+    inv = 1.0 / det
+    tv = p0 - a
+    u = np.dot(tv, pv) * inv
+    if u < 0.0 or u > 1.0:
+        return -1.0
+    qv = np.cross(tv, e1)
+    v = np.dot(d, qv) * inv
+    if v < 0.0 or u + v > 1.0:
+        return -1.0
+    t = np.dot(e2, qv) * inv
+    if t < 0.0 or t > 1.0:
+        return -1.0
+    for k in range(3):
+        out_point[k] = p0[k] + t * d[k]
+    return t
+
+
+@njit
+def distance_to_segments(x, segments):
+    """Shortest distance from point x to a set of segments (s, 2, 3); inf if there are none."""
+    best = np.inf
+    for s in range(segments.shape[0]):
+        a = segments[s, 0]
+        ab = segments[s, 1] - a
+        length2 = np.dot(ab, ab)
+        t = 0.0
+        if length2 > 0.0:
+            t = min(max(np.dot(x - a, ab) / length2, 0.0), 1.0)
+        dist = np.linalg.norm(x - (a + t * ab))
+        if dist < best:
+            best = dist
+    return best
+
+
+@njit_parallel
+def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
+                         triangles, triangle_crack, front_segments, front_offsets, kappa,
+                         source_mask, base_weight, out_weight):
+    """Transparency weights for the pairs (p, j) of a CSR over sources p (Organ et al. 1996;
+    Pauly et al. 2005, §2.1): if the segment P_p→X_j crosses a crack surface at x_s, at
+    distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
+    the most opaque crossing counts, capped by ``base_weight`` (cuts never heal); a crack with
+    no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings P = surfels
+    and h_pair = h_j. ``candidates`` (CSR per source) lists the triangles near source p; the
+    front segments of crack c are ``front_segments[front_offsets[c]:front_offsets[c+1]]``."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        if not source_mask[p]:
+            continue
+        hit = np.empty(3)
+        for k in range(offsets[p], offsets[p + 1]):
+            j = indices[k]
+            best = base_weight[k]
+            if best > 0.0:
+                r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
+                for q in range(candidate_offsets[p], candidate_offsets[p + 1]):
+                    t = candidates[q]
+                    if segment_triangle(P[p], X[j], triangles[t, 0], triangles[t, 1],
+                                        triangles[t, 2], hit) < 0.0:
+                        continue
+                    crack = triangle_crack[t]
+                    d_s = distance_to_segments(
+                        hit, front_segments[front_offsets[crack]:front_offsets[crack + 1]])
+                    if d_s == np.inf:
+                        best = 0.0
+                        break
+                    value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
+                    if value < best:
+                        best = value
+            out_weight[k] = best

@@ -1,0 +1,1 @@
+"""Fracture in rest space (Pauly et al. 2005, §3): crack surfaces, fronts, propagation."""
