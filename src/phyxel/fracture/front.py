@@ -1,0 +1,170 @@
+"""Crack fronts: ordered polylines of crack nodes in rest space (Pauly et al. 2005, §3.1–3.2).
+
+Pure functions on front arrays, each testable alone (DESIGN.md "Events are rare, checks are
+cheap"): tangents, propagation vectors d_i = α λ_i (v_i × t_i) oriented away from the crack
+with the history factor γ, the capped step, the sweep of front edges into surface triangles,
+and the spline resampling of the front.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CrackFront", "tangents", "propagation_vectors", "sweep_triangles",
+           "resample_front", "principal_stress"]
+
+
+@dataclass
+class CrackFront:
+    """nodes : (k, 3) float64 rest positions of the crack nodes c_1..c_k [m];
+    closed : an interior crack's front is a loop (c_k joins c_1);
+    crack : index of the crack (its surface and its two sheets);
+    direction : (k, 3) float64 last propagation vectors d̄ [m/s] (history, §5 "Control");
+    active : (k,) bool, False where the node has arrested or left the solid."""
+
+    nodes: np.ndarray
+    closed: bool
+    crack: int
+    direction: np.ndarray = field(default=None)  # type: ignore[assignment]
+    active: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self):
+        self.nodes = np.asarray(self.nodes, float).reshape(-1, 3)
+        k = len(self.nodes)
+        if self.direction is None:
+            self.direction = np.zeros((k, 3))
+        if self.active is None:
+            self.active = np.ones(k, bool)
+
+    @property
+    def count(self) -> int:
+        return len(self.nodes)
+
+
+def tangents(nodes: np.ndarray, closed: bool) -> np.ndarray:
+    """t_i = (c_{i+1} − c_{i−1}) / |…|, with c_0 = c_1 and c_{n+1} = c_n for open fronts
+    (Pauly et al. 2005, §3.2). (k, 3) unit vectors."""
+    if closed:
+        forward, backward = np.roll(nodes, -1, axis=0), np.roll(nodes, 1, axis=0)
+    else:
+        forward = np.concatenate([nodes[1:], nodes[-1:]])
+        backward = np.concatenate([nodes[:1], nodes[:-1]])
+    t = forward - backward
+    norm = np.linalg.norm(t, axis=1, keepdims=True)
+    return np.divide(t, norm, out=np.zeros_like(t), where=norm > 0)
+
+
+def principal_stress(stress_voigt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest eigenvalue λ (m,) [Pa] and its unit eigenvector v (m, 3) of symmetric stresses
+    given in Voigt order xx yy zz yz xz xy (m, 6)."""
+    s = np.asarray(stress_voigt, float).reshape(-1, 6)
+    tensor = np.empty((len(s), 3, 3))
+    tensor[:, 0, 0], tensor[:, 1, 1], tensor[:, 2, 2] = s[:, 0], s[:, 1], s[:, 2]
+    tensor[:, 1, 2] = tensor[:, 2, 1] = s[:, 3]
+    tensor[:, 0, 2] = tensor[:, 2, 0] = s[:, 4]
+    tensor[:, 0, 1] = tensor[:, 1, 0] = s[:, 5]
+    values, vectors = np.linalg.eigh(tensor)
+    return values[:, -1], vectors[:, :, -1]
+
+
+def propagation_vectors(nodes: np.ndarray, closed: bool, largest: np.ndarray,
+                        direction: np.ndarray, away: np.ndarray, speed_factor: float,
+                        history: float, previous: np.ndarray) -> np.ndarray:
+    """d̄_i = γ d_prev + (1 − γ) α λ_i (v_i × t_i), with v × t oriented along ``away``
+    (the side not yet cut), Pauly et al. 2005, §3.2 and §5 "Control".
+
+    largest : (k,) principal stress λ_i [Pa]; direction : (k, 3) its eigenvector v_i;
+    away : (k, 3) a vector pointing from the cut part through the front; speed_factor : α
+    [m/(Pa·s)]; history : γ ∈ [0, 1]; previous : (k, 3) last d̄ (zero for a new crack:
+    then the stress decides alone).
+    """
+    t = tangents(nodes, closed)
+    d = np.cross(direction, t)
+    flip = np.einsum("ij,ij->i", d, away) < 0
+    d[flip] *= -1.0
+    d *= (speed_factor * np.clip(largest, 0.0, None))[:, None]
+    has_history = np.linalg.norm(previous, axis=1) > 0
+    blended = np.where(has_history[:, None], history * previous + (1 - history) * d, d)
+    return blended
+
+
+def sweep_triangles(old: np.ndarray, new: np.ndarray, closed: bool) -> np.ndarray:
+    """The surface a front sweeps from ``old`` to ``new`` node positions: two triangles per
+    front edge, (2e, 3, 3) float64 (DESIGN.md "A crack owns a swept surface")."""
+    k = len(old)
+    edges = [(i, (i + 1) % k) for i in range(k if closed else k - 1)]
+    tris = []
+    for a, b in edges:
+        if np.allclose(old[a], new[a]) and np.allclose(old[b], new[b]):
+            continue
+        tris.append([old[a], old[b], new[b]])
+        tris.append([old[a], new[b], new[a]])
+    return np.asarray(tris, float).reshape(-1, 3, 3)
+
+
+def resample_front(front: CrackFront, spacing: float, passes: int = 8) -> CrackFront:
+    """Insert crack nodes (cubic Catmull–Rom spline through the neighbours) where adjacent
+    nodes are farther apart than ``spacing`` and remove nodes whose neighbours crowd them
+    (closer than spacing/3), keeping end nodes of open fronts (§3.2, Fig. 3)."""
+    for _ in range(passes):
+        gaps = np.linalg.norm(np.diff(front.nodes, axis=0, append=front.nodes[:1]), axis=1)
+        if not front.closed:
+            gaps = gaps[:-1]
+        if len(gaps) == 0 or gaps.max() <= spacing * (1 + 1e-9):
+            break
+        front = _insert(front, spacing)
+    return _thin(front, spacing)
+
+
+def _insert(front: CrackFront, spacing: float) -> CrackFront:
+    nodes, direction, active = front.nodes, front.direction, front.active
+    k = len(nodes)
+    out_nodes, out_dir, out_active = [], [], []
+    edges = k if front.closed else k - 1
+    for i in range(k):
+        out_nodes.append(nodes[i])
+        out_dir.append(direction[i])
+        out_active.append(active[i])
+        if i >= edges:
+            continue
+        j = (i + 1) % k
+        gap = np.linalg.norm(nodes[j] - nodes[i])
+        pieces = int(np.ceil(gap / spacing - 1e-9))
+        if pieces <= 1:
+            continue
+        # at open ends, extrapolate linearly so straight fronts stay uniformly spaced
+        p0 = nodes[(i - 1) % k] if (front.closed or i > 0) else 2 * nodes[i] - nodes[j]
+        p3 = nodes[(j + 1) % k] if (front.closed or j < k - 1) else 2 * nodes[j] - nodes[i]
+        for s in range(1, pieces):
+            u = s / pieces
+            out_nodes.append(_catmull_rom(p0, nodes[i], nodes[j], p3, u))
+            out_dir.append((1 - u) * direction[i] + u * direction[j])
+            out_active.append(active[i] or active[j])
+    return CrackFront(np.asarray(out_nodes), front.closed, front.crack, np.asarray(out_dir),
+                      np.asarray(out_active))
+
+
+def _thin(front: CrackFront, spacing: float) -> CrackFront:
+    nodes = front.nodes
+    keep = np.ones(len(nodes), bool)
+    for i in range(len(nodes)):
+        if not front.closed and (i == 0 or i == len(nodes) - 1):
+            continue
+        prev_i = (i - 1) % len(nodes)
+        next_i = (i + 1) % len(nodes)
+        while not keep[prev_i] and prev_i != i:
+            prev_i = (prev_i - 1) % len(nodes)
+        if (np.linalg.norm(nodes[i] - nodes[prev_i]) < spacing / 3
+                and np.linalg.norm(nodes[next_i] - nodes[i]) < spacing / 3
+                and keep.sum() > 3):
+            keep[i] = False
+    return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
+                      front.active[keep])
+
+
+def _catmull_rom(p0, p1, p2, p3, u):
+    u2, u3 = u * u, u * u * u
+    return 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u2
+                  + (-p0 + 3 * p1 - 3 * p2 + p3) * u3)

@@ -1,0 +1,115 @@
+"""Crack-front operations as pure functions (Pauly et al. 2005, §3.2; VALIDATION.md B10, B14)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from phyxel.fracture.front import (
+    CrackFront,
+    principal_stress,
+    propagation_vectors,
+    resample_front,
+    sweep_triangles,
+    tangents,
+)
+
+
+def _circle(k=12, radius=0.1):
+    a = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    return np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(k)], axis=1)
+
+
+def test_tangents_of_a_circle_are_perpendicular_to_the_radius():
+    nodes = _circle()
+    t = tangents(nodes, closed=True)
+    np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", t, nodes), 0.0, atol=1e-12)
+    open_t = tangents(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), closed=False)
+    np.testing.assert_allclose(open_t, [[1, 0, 0]] * 3)
+
+
+def test_principal_stress_of_a_rotated_tensor():
+    Q = Rotation.random(random_state=1).as_matrix()
+    S = Q @ np.diag([3.0, -1.0, 0.5]) @ Q.T
+    voigt = np.array([[S[0, 0], S[1, 1], S[2, 2], S[1, 2], S[0, 2], S[0, 1]]])
+    value, vector = principal_stress(voigt)
+    assert abs(value[0] - 3.0) < 1e-12
+    assert abs(abs(vector[0] @ Q[:, 0]) - 1.0) < 1e-12
+
+
+def _williams(K_I, r, theta, T):
+    """Plane mode-I near-tip stress (VALIDATION.md B10) plus the T-stress along x."""
+    c, s = np.cos(theta / 2), np.sin(theta / 2)
+    c3, s3 = np.cos(3 * theta / 2), np.sin(3 * theta / 2)
+    f = K_I / np.sqrt(2 * np.pi * r)
+    return f * c * (1 - s * s3) + T, f * c * (1 + s * s3), f * s * c * c3
+
+
+def test_mode_one_crack_propagates_straight_ahead():
+    """Crack faces on y = 0 for x < 0, front along z at x = 0, remote tension along y (so
+    T = −σ). The stress averaged over a ring of visible points around the tip has its largest
+    principal direction along y, so d ∝ v × t points straight ahead (+x) within 2°."""
+    sigma, a = 1e6, 0.05
+    K_I = sigma * np.sqrt(np.pi * a)
+    theta = np.linspace(-np.pi + 0.05, np.pi - 0.05, 181)
+    for ring in (0.005, 0.01, 0.02):
+        sxx, syy, sxy = _williams(K_I, ring, theta, -sigma)
+        mean = np.array([[sxx.mean(), syy.mean(), 0.0, 0.0, 0.0, sxy.mean()]])
+        value, vector = principal_stress(mean)
+        nodes = np.array([[0.0, 0.0, -0.05], [0.0, 0.0, 0.0], [0.0, 0.0, 0.05]])
+        d = propagation_vectors(nodes, False, np.repeat(value, 3), np.repeat(vector, 3, axis=0),
+                                np.tile([1.0, 0.0, 0.0], (3, 1)), 1e-9, 0.0, np.zeros((3, 3)))
+        angle = np.degrees(np.arccos(d[1] @ [1, 0, 0] / np.linalg.norm(d[1])))
+        assert angle < 2.0, (ring, angle)
+        assert np.linalg.norm(d[1]) == 1e-9 * value[0]
+
+
+def test_propagation_history_blends_with_the_previous_direction():
+    nodes = np.array([[0.0, 0.0, -0.05], [0.0, 0.0, 0.0], [0.0, 0.0, 0.05]])
+    v = np.tile([0.0, 1.0, 0.0], (3, 1))  # stress says: go along +x
+    previous = np.tile([0.0, 1.0, 0.0], (3, 1))  # the crack used to go along +y
+    away = np.tile([1.0, 0.0, 0.0], (3, 1))
+    lam = np.ones(3)
+    pure_stress = propagation_vectors(nodes, False, lam, v, away, 1.0, 0.0, previous)
+    pure_geometry = propagation_vectors(nodes, False, lam, v, away, 1.0, 1.0, previous)
+    half = propagation_vectors(nodes, False, lam, v, away, 1.0, 0.5, previous)
+    np.testing.assert_allclose(pure_stress, np.tile([1.0, 0, 0], (3, 1)))
+    np.testing.assert_allclose(pure_geometry, previous)
+    np.testing.assert_allclose(half, 0.5 * (pure_stress + previous))
+
+
+def test_sweep_covers_the_area_between_old_and_new_front():
+    old = np.stack([np.zeros(5), np.zeros(5), np.linspace(0, 0.4, 5)], axis=1)
+    new = old + [0.03, 0.0, 0.0]
+    tris = sweep_triangles(old, new, closed=False)
+    assert tris.shape == (8, 3, 3)
+    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]),
+                                axis=1).sum()
+    assert abs(area - 0.4 * 0.03) < 1e-12
+    assert len(sweep_triangles(old, old, closed=False)) == 0
+
+
+def test_resampling_refines_a_growing_circle_and_keeps_its_length():
+    """B14: resampling keeps the front length within one segment length."""
+    radius, spacing = 0.1, 0.02
+    front = CrackFront(_circle(6, radius), closed=True, crack=0)
+    refined = resample_front(front, spacing)
+    gaps = np.linalg.norm(np.roll(refined.nodes, -1, axis=0) - refined.nodes, axis=1)
+    assert gaps.max() <= spacing + 1e-12 and refined.count > 6
+    np.testing.assert_allclose(np.linalg.norm(refined.nodes, axis=1), radius, rtol=0.03)
+    length_before = 2 * np.pi * radius
+    assert abs(gaps.sum() - length_before) < spacing
+    crowded = CrackFront(_circle(200, radius), closed=True, crack=0)
+    thinned = resample_front(crowded, spacing)
+    assert thinned.count < 200
+    gaps = np.linalg.norm(np.roll(thinned.nodes, -1, axis=0) - thinned.nodes, axis=1)
+    assert gaps.max() <= spacing and abs(gaps.sum() - length_before) < spacing
+
+
+def test_resampling_keeps_the_end_nodes_of_an_open_front():
+    nodes = np.array([[0.0, 0, 0], [0.05, 0, 0], [0.1, 0, 0]])
+    out = resample_front(CrackFront(nodes, closed=False, crack=0), 0.01)
+    np.testing.assert_allclose(out.nodes[0], nodes[0])
+    np.testing.assert_allclose(out.nodes[-1], nodes[-1])
+    assert out.count == 11
