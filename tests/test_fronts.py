@@ -113,3 +113,27 @@ def test_resampling_keeps_the_end_nodes_of_an_open_front():
     np.testing.assert_allclose(out.nodes[0], nodes[0])
     np.testing.assert_allclose(out.nodes[-1], nodes[-1])
     assert out.count == 11
+
+
+def test_an_interior_front_crossing_the_surface_splits_into_an_open_front():
+    """§3.3 splitting: a circle half out of the solid y < 0.05 becomes one open front whose
+    end nodes lie on the surface y = 0.05; a front wholly outside terminates."""
+    from phyxel.fracture.front import split_at_surface
+
+    nodes = _circle(24, 0.1)
+    front = CrackFront(nodes, closed=True, crack=0)
+    inside = nodes[:, 1] < 0.05
+
+    def crossing(a, b):
+        t = (0.05 - a[1]) / (b[1] - a[1])
+        return a + t * (b - a)
+
+    pieces = split_at_surface(front, inside, crossing)
+    assert len(pieces) == 1 and not pieces[0].closed
+    ends = pieces[0].nodes[[0, -1]]
+    np.testing.assert_allclose(ends[:, 1], 0.05, atol=1e-12)
+    assert np.all(pieces[0].nodes[1:-1, 1] < 0.05)
+    assert not pieces[0].active[0] and not pieces[0].active[-1]
+    assert split_at_surface(front, np.zeros(24, bool), crossing) == []
+    two = split_at_surface(front, np.abs(nodes[:, 1]) > 0.03, crossing)
+    assert len(two) == 2  # a band through the middle cuts the loop into two open fronts

@@ -47,12 +47,16 @@ def test_neighbourhood_and_shape_derivatives_match_numpy():
         np.testing.assert_allclose(nbr.d_sum[i], d_ref[i].sum(0), rtol=1e-9, atol=1e-9)
 
 
-def test_robust_inverse_drops_degenerate_direction():
+def test_robust_inverse_lifts_degenerate_directions():
+    """cond(A) is capped at 1/rcond by lifting small eigenvalues; well-conditioned A exact."""
     A = np.diag([2.0, 1.0, 1e-12])
     out = np.empty((3, 3))
-    dropped = mls_kernels._robust_inverse(A, 1e-6, out)
-    assert dropped == 1
-    np.testing.assert_allclose(out, np.diag([0.5, 1.0, 0.0]), atol=1e-12)
+    lifted = mls_kernels._robust_inverse(A, 1e-3, out)
+    assert lifted == 1
+    np.testing.assert_allclose(out, np.diag([0.5, 1.0, 1.0 / 2e-3]), rtol=1e-12)
+    B = np.array([[2.0, 0.3, 0.0], [0.3, 1.0, 0.1], [0.0, 0.1, 0.5]])
+    assert mls_kernels._robust_inverse(B, 1e-3, out) == 0
+    np.testing.assert_allclose(out, np.linalg.inv(B), rtol=1e-12)
 
 
 @pytest.mark.parametrize("damping,kv", [(0.0, 0.0), (0.01, 5e5)])

@@ -20,7 +20,7 @@ from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.forces import ForceBuffers, material_table, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
 from phyxel.mls.neighborhood import Neighborhood, build_neighborhood
-from phyxel.model import Explosion, Model
+from phyxel.model import BodyGeometry, Explosion, Model
 from phyxel.sampling.octree import sample_volume
 from phyxel.sampling.surface import sample_surface
 from phyxel.state import Nodes, Sheet, Surfels
@@ -50,6 +50,9 @@ class World:
     fired: set[int] = field(default_factory=set)
     scratch: ForceBuffers | None = None
     crack_surfaces: list = field(default_factory=list)
+    fronts: list = field(default_factory=list)
+    crack_sheets: list[int] = field(default_factory=list)
+    rest_tree: object = None
 
 
 @dataclass
@@ -57,6 +60,7 @@ class _BodySamples:
     nodes: dict[str, np.ndarray]
     surfels: dict[str, np.ndarray]
     sheets: list[Sheet]
+    geometry: BodyGeometry
 
 
 def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int,
@@ -98,7 +102,7 @@ def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int
         for s in surface.sheets
     ]
     log.info("body %s: %d nodes, %d surfels, %d sheets", body.name, n, k, len(sheets))
-    return _BodySamples(nodes, surfels, sheets)
+    return _BodySamples(nodes, surfels, sheets, BodyGeometry(shape, R, offset))
 
 
 def _shape_spec(shape, base_dir):
@@ -180,6 +184,11 @@ def build_world(scene) -> World:
         seed=scene.simulation.seed, time_step=frame_time / substeps, substeps=substeps,
         stable_time_step=dt_stable, undamped_time_step=timestep.stable_time_step(omega, 0.0),
         speed_limit=SPEED_LIMIT_FACTOR * (wave + prescribed),
+        fracture_threshold=np.array([m.fracture_threshold for m in materials]),
+        crack_speed=np.array([m.crack_speed for m in materials]),
+        propagation_history=np.array([m.propagation_history for m in materials]),
+        bodies=tuple(s.geometry for s in samples),
+        surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
     )
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)))

@@ -12,7 +12,7 @@ import numpy as np
 from phyxel.contact.obstacles import ObstacleSet
 from phyxel.integrate.constraints import ConstraintSet
 
-__all__ = ["Model", "Explosion"]
+__all__ = ["Model", "Explosion", "BodyGeometry"]
 
 
 @dataclass(frozen=True)
@@ -27,13 +27,30 @@ class Explosion:
 
 
 @dataclass(frozen=True)
+class BodyGeometry:
+    """A body's solid in its own frame and the rigid map to rest space: X = R x + offset."""
+
+    shape: object
+    rotation: np.ndarray
+    offset: np.ndarray
+
+    def signed_distance(self, rest_points: np.ndarray) -> np.ndarray:
+        """(m,) signed distance of rest-space points to the body surface [m], < 0 inside."""
+        local = (np.asarray(rest_points, float) - self.offset) @ self.rotation
+        return self.shape.signed_distance(local)
+
+
+@dataclass(frozen=True)
 class Model:
     """Parameters of one run.
 
     material_params : (m, 8) kernel table (``mechanics._kernels.MATERIAL_COLUMNS``)
     density : (m,) [kg/m³]; gravity : (3,) [m/s²]; time_step [s]; substeps per frame;
     stable_time_step : the leap-frog limit [s] with damping, undamped_time_step without;
-    stabilization : κ, the dimensionless zero-energy-mode stabilisation strength.
+    stabilization : κ, the dimensionless zero-energy-mode stabilisation strength;
+    fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
+    α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
+    surfel_spacing : (b,) mean boundary surfel radius per body [m].
     """
 
     name: str
@@ -54,6 +71,11 @@ class Model:
     stable_time_step: float
     undamped_time_step: float
     speed_limit: float
+    fracture_threshold: np.ndarray
+    crack_speed: np.ndarray
+    propagation_history: np.ndarray
+    bodies: tuple[BodyGeometry, ...]
+    surfel_spacing: np.ndarray
 
     @property
     def frame_time(self) -> float:

@@ -22,6 +22,7 @@ from scipy.sparse.csgraph import connected_components
 
 from phyxel.builder import World, build_world
 from phyxel.contact.obstacles import obstacle_forces
+from phyxel.fracture.stage import fracture_stage
 from phyxel.fracture.surface import CrackSurface
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
@@ -104,6 +105,8 @@ class Simulation:
         self.scene = scene
         self._world = build_world(scene)
         self.model = self._world.model
+        # the fracture stage is not wired in yet: see phyxel.fracture.stage (issue 3)
+        self._breakable = False
         self._update_forces()
 
     # --- state access -------------------------------------------------------------------
@@ -140,8 +143,8 @@ class Simulation:
 
     @property
     def crack_fronts(self) -> list:
-        """Crack fronts (rest-space polylines); none until fracture is enabled."""
-        return []
+        """The crack fronts (``phyxel.fracture.front.CrackFront``: rest-space polylines)."""
+        return self._world.fronts
 
     @property
     def stress(self) -> np.ndarray:
@@ -193,6 +196,8 @@ class Simulation:
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)
         self._update_forces(update_plastic=True)
+        if self._breakable:
+            fracture_stage(w, model.time_step)
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
 
     def _fire_explosions(self) -> None:
@@ -276,6 +281,8 @@ class Simulation:
         return {
             "frame": frame, "time": self.time, "steps": steps, "nodes": self.nodes.count,
             "surfels": self.surfels.count, "fronts": len(self.crack_fronts),
+            "crack_nodes": sum(f.count for f in self.crack_fronts),
+            "fracture_surfels": int((self.surfels.kind == 1).sum()),
             "fragments": int(self.fragments().max(initial=-1) + 1), **energy,
             "max_speed": float(np.linalg.norm(self.nodes.velocity, axis=1).max(initial=0.0)),
             "wall_seconds": wall_seconds,

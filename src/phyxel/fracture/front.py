@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["CrackFront", "tangents", "propagation_vectors", "sweep_triangles",
-           "resample_front", "principal_stress"]
+           "resample_front", "principal_stress", "split_at_surface"]
 
 
 @dataclass
@@ -22,13 +22,15 @@ class CrackFront:
     closed : an interior crack's front is a loop (c_k joins c_1);
     crack : index of the crack (its surface and its two sheets);
     direction : (k, 3) float64 last propagation vectors d̄ [m/s] (history, §5 "Control");
-    active : (k,) bool, False where the node has arrested or left the solid."""
+    active : (k,) bool, False where the node has arrested or left the solid;
+    travel : (k,) float64 distance moved since the node last emitted surfels [m]."""
 
     nodes: np.ndarray
     closed: bool
     crack: int
     direction: np.ndarray = field(default=None)  # type: ignore[assignment]
     active: np.ndarray = field(default=None)  # type: ignore[assignment]
+    travel: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self):
         self.nodes = np.asarray(self.nodes, float).reshape(-1, 3)
@@ -37,6 +39,8 @@ class CrackFront:
             self.direction = np.zeros((k, 3))
         if self.active is None:
             self.active = np.ones(k, bool)
+        if self.travel is None:
+            self.travel = np.zeros(k)
 
     @property
     def count(self) -> int:
@@ -119,14 +123,15 @@ def resample_front(front: CrackFront, spacing: float, passes: int = 8) -> CrackF
 
 
 def _insert(front: CrackFront, spacing: float) -> CrackFront:
-    nodes, direction, active = front.nodes, front.direction, front.active
+    nodes, direction, active, travel = front.nodes, front.direction, front.active, front.travel
     k = len(nodes)
-    out_nodes, out_dir, out_active = [], [], []
+    out_nodes, out_dir, out_active, out_travel = [], [], [], []
     edges = k if front.closed else k - 1
     for i in range(k):
         out_nodes.append(nodes[i])
         out_dir.append(direction[i])
         out_active.append(active[i])
+        out_travel.append(travel[i])
         if i >= edges:
             continue
         j = (i + 1) % k
@@ -142,8 +147,9 @@ def _insert(front: CrackFront, spacing: float) -> CrackFront:
             out_nodes.append(_catmull_rom(p0, nodes[i], nodes[j], p3, u))
             out_dir.append((1 - u) * direction[i] + u * direction[j])
             out_active.append(active[i] or active[j])
+            out_travel.append(np.inf)  # a new node emits surfels at once: no hole
     return CrackFront(np.asarray(out_nodes), front.closed, front.crack, np.asarray(out_dir),
-                      np.asarray(out_active))
+                      np.asarray(out_active), np.asarray(out_travel))
 
 
 def _thin(front: CrackFront, spacing: float) -> CrackFront:
@@ -161,10 +167,58 @@ def _thin(front: CrackFront, spacing: float) -> CrackFront:
                 and keep.sum() > 3):
             keep[i] = False
     return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
-                      front.active[keep])
+                      front.active[keep], front.travel[keep])
 
 
 def _catmull_rom(p0, p1, p2, p3, u):
     u2, u3 = u * u, u * u * u
     return 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u2
                   + (-p0 + 3 * p1 - 3 * p2 + p3) * u3)
+
+
+def split_at_surface(front: CrackFront, inside: np.ndarray,
+                     crossing) -> list[CrackFront]:
+    """Splitting (Pauly et al. 2005, §3.3, Fig. 5a): the nodes outside the solid are dropped;
+    each run of inside nodes becomes an open front whose end nodes are the crossings of its
+    boundary edges with the surface, ``crossing(a, b)`` giving the surface point between an
+    inside node a and an outside node b. A front with no inside node terminates ([]).
+    A front fully inside is returned unchanged."""
+    k = front.count
+    if inside.all():
+        return [front]
+    if not inside.any():
+        return []
+    runs: list[list[int]] = []
+    start = int(np.flatnonzero(~inside)[0]) if front.closed else 0
+    order = [(start + s) % k for s in range(k)] if front.closed else list(range(k))
+    current: list[int] = []
+    for i in order:
+        if inside[i]:
+            current.append(i)
+        elif current:
+            runs.append(current)
+            current = []
+    if current:
+        runs.append(current)
+    pieces = []
+    for run in runs:
+        idx = list(run)
+        nodes = [front.nodes[i] for i in idx]
+        before = (idx[0] - 1) % k if (front.closed or idx[0] > 0) else None
+        after = (idx[-1] + 1) % k if (front.closed or idx[-1] < k - 1) else None
+        ends_before = before is not None and not inside[before]
+        ends_after = after is not None and not inside[after]
+        if ends_before:
+            nodes.insert(0, crossing(front.nodes[idx[0]], front.nodes[before]))
+        if ends_after:
+            nodes.append(crossing(front.nodes[idx[-1]], front.nodes[after]))
+        rows = ([idx[0]] if ends_before else []) + idx + ([idx[-1]] if ends_after else [])
+        piece = CrackFront(np.asarray(nodes), False, front.crack, front.direction[rows],
+                           front.active[rows].copy(), front.travel[rows].copy())
+        if ends_before:
+            piece.active[0] = False  # end nodes ride on the surface
+        if ends_after:
+            piece.active[-1] = False
+        if piece.count >= 2:
+            pieces.append(piece)
+    return pieces

@@ -25,9 +25,19 @@ class CrackSurface:
     triangles: np.ndarray
     front: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     front_closed: bool = False
+    segments: np.ndarray | None = None
+
+    def set_fronts(self, fronts) -> None:
+        """Use the segments of several fronts (objects with ``nodes`` and ``closed``) that
+        grow the same surface, after a split (§3.3)."""
+        parts = [CrackSurface(self.triangles, f.nodes, f.closed).front_segments()
+                 for f in fronts]
+        self.segments = np.concatenate(parts) if parts else np.zeros((0, 2, 3))
 
     def front_segments(self) -> np.ndarray:
         """(s, 2, 3) float64 the front's segments (a single node counts as a point segment)."""
+        if self.segments is not None:
+            return self.segments
         front = np.asarray(self.front, float).reshape(-1, 3)
         if len(front) == 0:
             return np.zeros((0, 2, 3))

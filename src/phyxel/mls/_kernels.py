@@ -35,9 +35,10 @@ def base_weights(offsets, indices, X, h, out_w):
 
 @njit
 def _robust_inverse(A, rcond, out):
-    """Pseudo-inverse of the symmetric 3×3 ``A``: eigen-directions with λ < rcond·λ_max are
-    dropped (a moment matrix degenerates near cracks and thin features). Returns the number
-    of dropped directions."""
+    """Regularised inverse of the symmetric 3×3 ``A``: eigenvalues below rcond·λ_max are
+    lifted to rcond·λ_max, so cond ≤ 1/rcond and |d_ij| stays bounded when cracks leave a node
+    few, nearly coplanar neighbours (a bounded d keeps the explicit step stable). Exact
+    inverse for every well-conditioned A. Returns the number of lifted directions."""
     lam, vec = np.linalg.eigh(A)
     top = max(lam[2], 0.0)
     dropped = 0
@@ -47,10 +48,11 @@ def _robust_inverse(A, rcond, out):
     if top <= 0.0:
         return 3
     for m in range(3):
-        if lam[m] <= rcond * top:
+        value = lam[m]
+        if value < rcond * top:
             dropped += 1
-            continue
-        inv = 1.0 / lam[m]
+            value = rcond * top
+        inv = 1.0 / value
         for a in range(3):
             for b in range(3):
                 out[a, b] += inv * vec[a, m] * vec[b, m]

@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Embedding", "build_embedding", "deform"]
+__all__ = ["Embedding", "build_embedding", "deform", "append_embedding"]
 
 
 @dataclass
@@ -67,3 +67,10 @@ def deform(embedding: Embedding, points: np.ndarray, normals: np.ndarray,
     _kernels.deform_points(embedding.offsets, embedding.indices, embedding.weight, points,
                            normals, rest_position, displacement, gradient, x, n)
     return x, n
+
+
+def append_embedding(embedding: Embedding, more: Embedding) -> Embedding:
+    """The embedding of the points of ``embedding`` followed by those of ``more``."""
+    offsets = np.concatenate([embedding.offsets, more.offsets[1:] + embedding.offsets[-1]])
+    return Embedding(offsets, np.concatenate([embedding.indices, more.indices]),
+                     np.concatenate([embedding.weight, more.weight]))

@@ -16,8 +16,9 @@ from phyxel.mls import _kernels
 
 __all__ = ["Neighborhood", "build_neighborhood", "RCOND"]
 
-RCOND = 1e-6
-"""Eigenvalues of A_i below RCOND·λ_max are treated as zero (pseudo-inverse)."""
+RCOND = 1e-3
+"""Eigenvalues of A_i below RCOND·λ_max are lifted to it (cond(A_i) ≤ 1/RCOND). The sampler
+gives cond < 1e3 to every node of an uncut body, so this acts only where cracks cut."""
 
 
 @dataclass
@@ -32,7 +33,7 @@ class Neighborhood:
     A_inv : (n, 3, 3) float64 their (pseudo-)inverses [1/m²]
     d : (nnz, 3) float64 shape-derivative vectors d_ij = A_i⁻¹ X_ij ω'_ij [1/m]
     d_sum : (n, 3) float64 Σ_j d_ij [1/m]
-    rank : (n,) int8 rank of A_i kept by the robust inverse (3 = well conditioned)
+    rank : (n,) int8 3 minus the directions the robust inverse lifted (3 = well conditioned)
     incoming_offsets, incoming_pairs : the transpose: the pairs (i, j) whose j is a given node,
         so forces can be gathered without write races.
     """

@@ -16,8 +16,9 @@ from phyxel.fracture.surface import CrackSurface
 from phyxel.mls import _kernels
 from phyxel.mls.embedding import Embedding
 from phyxel.mls.neighborhood import Neighborhood
+from phyxel.mls.weights import weight
 
-__all__ = ["KAPPA", "cut_neighborhood", "cut_embedding"]
+__all__ = ["KAPPA", "cut_neighborhood", "cut_embedding", "nodes_near"]
 
 KAPPA = 1.0
 """Opacity of crack surfaces (Pauly et al. use κ = 1 in all their computations)."""
@@ -49,8 +50,10 @@ class _Cracks:
             np.zeros(0, np.int64)
         return offsets, flat.astype(np.int64), counts > 0
 
-    def weights(self, offsets, indices, P, X, h_pair, reach, base):
+    def weights(self, offsets, indices, P, X, h_pair, reach, base, sources=None):
         cand_offsets, cand, near = self.candidates(P, reach)
+        if sources is not None:
+            near &= sources
         out = base.copy()
         _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
                                       self.triangles, self.crack, self.front_segments,
@@ -59,22 +62,35 @@ class _Cracks:
 
 
 def cut_neighborhood(nbr: Neighborhood, rest_position: np.ndarray, support_radius: np.ndarray,
-                     surfaces: list[CrackSurface]) -> np.ndarray:
+                     surfaces: list[CrackSurface], near: np.ndarray | None = None) -> np.ndarray:
     """Lower the transparency weights of the pairs the surfaces cut and refresh the shape
-    functions of the nodes that changed. Returns the (n,) bool mask of those nodes."""
+    functions of the nodes that changed; only the nodes in ``near`` (n,) bool are revisited
+    when it is given. Returns the (n,) bool mask of the nodes that changed."""
     n = len(rest_position)
     if not surfaces or n == 0:
         return np.zeros(n, bool)
     cracks = _Cracks(surfaces)
     h_pair = support_radius[nbr.sources()]
     new = cracks.weights(nbr.offsets, nbr.indices, rest_position, rest_position, h_pair,
-                         support_radius, nbr.transparency_weight)
+                         support_radius, nbr.transparency_weight, near)
     changed_pairs = new != nbr.transparency_weight
     changed = np.zeros(n, bool)
     changed[nbr.sources()[changed_pairs]] = True
     nbr.transparency_weight[:] = new
     nbr.refresh(rest_position, changed)
     return changed
+
+
+def nodes_near(triangles: np.ndarray, rest_position: np.ndarray,
+               support_radius: np.ndarray) -> np.ndarray:
+    """(n,) bool: nodes whose support may reach any of the triangles (m, 3, 3)."""
+    if len(triangles) == 0:
+        return np.zeros(len(rest_position), bool)
+    centroid = triangles.mean(axis=1)
+    reach = float(np.linalg.norm(triangles - centroid[:, None], axis=2).max())
+    distance, _ = cKDTree(centroid).query(
+        rest_position, distance_upper_bound=float(support_radius.max()) + reach)
+    return np.isfinite(distance)
 
 
 def cut_embedding(embedding: Embedding, points: np.ndarray, rest_position: np.ndarray,
@@ -87,15 +103,10 @@ def cut_embedding(embedding: Embedding, points: np.ndarray, rest_position: np.nd
     h_pair = support_radius[embedding.indices]
     sources = np.repeat(np.arange(len(points)), np.diff(embedding.offsets))
     dist = np.linalg.norm(points[sources] - rest_position[embedding.indices], axis=1)
-    base = _weight(dist / h_pair) * (embedding.weight > 0)  # earlier cuts stay cut
+    base = weight(dist / h_pair) * (embedding.weight > 0)  # earlier cuts stay cut
     new = cracks.weights(embedding.offsets, embedding.indices, points, rest_position, h_pair,
                          np.full(len(points), float(support_radius.max())), base)
     total = np.bincount(sources, weights=new, minlength=len(points))
     keep = total > 0
     embedding.weight[:] = np.where(keep[sources], new / np.where(keep, total, 1.0)[sources],
                                    embedding.weight)
-
-
-def _weight(r: np.ndarray) -> np.ndarray:
-    r = np.clip(r, 0.0, 1.0)
-    return 1.0 - 6.0 * r**2 + 8.0 * r**3 - 3.0 * r**4

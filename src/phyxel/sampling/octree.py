@@ -54,7 +54,7 @@ MAX_NEIGHBORS = 40
 MAX_NEIGHBORS-th nearest node. The face-adjacency rule alone gives ~30 in uniform regions but
 70 to 1,800 at 2:1 level jumps, where a coarse support spans the dense fine band."""
 
-MAX_CONDITION = 1.0e4
+MAX_CONDITION = 1.0e3
 """Largest condition number of a node's moment matrix."""
 
 SUPPORT_GROWTH = 1.25
