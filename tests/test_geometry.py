@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -21,20 +20,10 @@ from phyxel.geometry import (
     load_mesh,
     make_shape,
 )
-
-MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
+from tests.meshes import mesh_path
 
 # enclosed volumes in mesh units, as printed in the README of the mesh folder
 README_VOLUME = {"sphere.obj": 4.1527, "torus.obj": 1.2188, "holey_sculpture.obj": 1.71397}
-
-
-def mesh_path(name: str) -> Path:
-    if not MESHES.is_dir():
-        pytest.skip(f"test meshes not found at {MESHES} (shared data folder absent)")
-    path = MESHES / name
-    if not path.is_file():
-        pytest.skip(f"test mesh {path} absent")
-    return path
 
 
 def box_mesh(size=(1.0, 1.0, 1.0)) -> trimesh.Trimesh:

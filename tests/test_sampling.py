@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -17,17 +15,7 @@ from phyxel.sampling import (
     sample_volume,
 )
 from phyxel.sampling.octree import MAX_CONDITION, MIN_NEIGHBORS, build_octree
-
-MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
-
-
-def mesh_path(name: str) -> Path:
-    if not MESHES.is_dir():
-        pytest.skip(f"test meshes not found at {MESHES} (shared data folder absent)")
-    path = MESHES / name
-    if not path.is_file():
-        pytest.skip(f"test mesh {path} absent")
-    return path
+from tests.meshes import mesh_path
 
 
 def unit_mesh(name: str) -> MeshShape:
