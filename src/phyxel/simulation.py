@@ -22,7 +22,6 @@ from scipy.sparse.csgraph import connected_components
 
 from phyxel.builder import World, build_world
 from phyxel.contact.obstacles import obstacle_forces
-from phyxel.fracture.stage import fracture_stage
 from phyxel.fracture.surface import CrackSurface
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
@@ -105,8 +104,6 @@ class Simulation:
         self.scene = scene
         self._world = build_world(scene)
         self.model = self._world.model
-        # the fracture stage is not wired in yet: see phyxel.fracture.stage (issue 3)
-        self._breakable = False
         self._update_forces()
 
     # --- state access -------------------------------------------------------------------
@@ -196,8 +193,6 @@ class Simulation:
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)
         self._update_forces(update_plastic=True)
-        if self._breakable:
-            fracture_stage(w, model.time_step)
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
 
     def _fire_explosions(self) -> None:

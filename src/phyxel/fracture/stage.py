@@ -1,7 +1,8 @@
 """The fracture stage of a time step (Pauly et al. 2005, §3.2, Fig. 8): propagate the crack
 fronts, then initiate new cracks where the principal stress exceeds the threshold.
 
-WORK IN PROGRESS (issue 3): this stage runs, but is not yet called by ``Simulation.step``.
+WORK IN PROGRESS (issue 3): this stage runs, but ``Simulation.step`` does not call it yet
+(it would go between the force update and the closing kick, as ``fracture_stage(world, dt)``).
 Tried on a bar pulled apart, it cut the bar, but it also started many small cracks near the
 constraints, and fronts running along the boundary grew without bound. Before it is wired in,
 it needs: threshold raising after initiation, snapping, merge/terminate, stress at crack nodes

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
+from phyxel.geometry.linalg3 import cofactor
 
 # columns of the (m, 8) material parameter table
 LAMBDA, MU, VOLUME_STIFFNESS, DAMPING, YIELD, CREEP, PLASTIC_MAX, YOUNG = range(8)
@@ -183,15 +184,8 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
         out_stress[i, 5] = s5
 
         # cofactor and determinant
-        c00 = f11 * f22 - f12 * f21
-        c01 = f12 * f20 - f10 * f22
-        c02 = f10 * f21 - f11 * f20
-        c10 = f02 * f21 - f01 * f22
-        c11 = f00 * f22 - f02 * f20
-        c12 = f01 * f20 - f00 * f21
-        c20 = f01 * f12 - f02 * f11
-        c21 = f02 * f10 - f00 * f12
-        c22 = f00 * f11 - f01 * f10
+        c00, c01, c02, c10, c11, c12, c20, c21, c22 = cofactor(f00, f01, f02, f10, f11, f12,
+                                                              f20, f21, f22)
         det = f00 * c00 + f01 * c01 + f02 * c02
         vi = volume[i]
         energy = vi * (0.5 * (s0 * e0 + s1 * e1 + s2 * e2 + 2.0 * (s3 * e3 + s4 * e4 + s5 * e5))

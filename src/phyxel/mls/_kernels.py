@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
+from phyxel.geometry.linalg3 import cofactor
 
 
 @njit
@@ -172,15 +173,8 @@ def deform_points(offsets, indices, w, P, Pn, X, u, G, out_x, out_n):
         out_x[p, 1] = P[p, 1] + uy
         out_x[p, 2] = P[p, 2] + uz
         # cofactor(F) = det(F) F^-T; its direction is what we need and it never divides
-        c00 = F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]
-        c01 = F[1, 2] * F[2, 0] - F[1, 0] * F[2, 2]
-        c02 = F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]
-        c10 = F[0, 2] * F[2, 1] - F[0, 1] * F[2, 2]
-        c11 = F[0, 0] * F[2, 2] - F[0, 2] * F[2, 0]
-        c12 = F[0, 1] * F[2, 0] - F[0, 0] * F[2, 1]
-        c20 = F[0, 1] * F[1, 2] - F[0, 2] * F[1, 1]
-        c21 = F[0, 2] * F[1, 0] - F[0, 0] * F[1, 2]
-        c22 = F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
+        c00, c01, c02, c10, c11, c12, c20, c21, c22 = cofactor(
+            F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2], F[2, 0], F[2, 1], F[2, 2])
         n0 = Pn[p, 0]
         n1 = Pn[p, 1]
         n2 = Pn[p, 2]
