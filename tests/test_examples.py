@@ -36,6 +36,9 @@ def test_shipped_scene_runs_two_frames(path, tmp_path):
     assert np.isfinite(surfels["position"]).all()
     nodes = np.load(out / "frames" / "nodes_0002.npz")
     assert nodes["position"].shape == (sim.nodes.count, 3)
+    checkpoint = np.load(out / "checkpoint.npz")
+    assert float(checkpoint["time"]) == sim.time
+    np.testing.assert_array_equal(checkpoint["nodes_displacement"], sim.nodes.displacement)
 
 
 def test_default_demo_needs_no_external_file():

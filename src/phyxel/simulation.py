@@ -315,10 +315,12 @@ class Simulation:
             run.close(status="blew up", message=str(error))
             raise
         except KeyboardInterrupt:
+            run.write_checkpoint(self)
             run.close(status="interrupted")
             raise
         except Exception as error:
             run.close(status="failed", message=f"{type(error).__name__}: {error}")
             raise
+        run.write_checkpoint(self)
         run.close(status="complete")
         return directory

@@ -3,6 +3,7 @@
     manifest.json         scene, command, versions, git commit, seed, sizes, status
     stats.jsonl           one JSON line per frame
     frames/surfels_NNNN.ply, frames/nodes_NNNN.npz
+    checkpoint.npz        the whole state at the last frame written
 """
 
 from __future__ import annotations
@@ -101,6 +102,17 @@ class RunDirectory:
         self._stats.flush()
         self.manifest["frames_written"] = frame + 1
         self._write_manifest()
+
+    def write_checkpoint(self, sim) -> None:
+        """``checkpoint.npz``: the whole state at the last frame (time, every node and surfel
+        column, the transparency weights), for inspection and, later, resuming."""
+        world = sim._world
+        arrays = {f"nodes_{name}": world.nodes._view(name) for name in world.nodes._columns}
+        arrays |= {f"surfels_{name}": world.surfels._view(name)
+                   for name in world.surfels._columns}
+        arrays["transparency_weight"] = world.neighborhood.transparency_weight
+        np.savez_compressed(self.path / "checkpoint.npz", time=sim.time,
+                            step_count=sim.step_count, **arrays)
 
     def close(self, status: str, message: str | None = None) -> None:
         """Finish the manifest (status, end time, message) and close the stats file."""
