@@ -19,6 +19,7 @@ import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry.linalg3 import cofactor
+from phyxel.mls._kernels import nodal_gradient
 
 # columns of the (m, 8) material parameter table
 LAMBDA, MU, VOLUME_STIFFNESS, DAMPING, YIELD, CREEP, PLASTIC_MAX, YOUNG = range(8)
@@ -61,45 +62,12 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
         stop = offsets[i + 1]
 
         # displacement gradient (and velocity gradient for damping)
-        g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
-        wsq = 0.0
+        g00, g01, g02, g10, g11, g12, g20, g21, g22, wsq = nodal_gradient(
+            i, start, stop, indices, d, w, u)
         h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
-        for k in range(start, stop):
-            j = indices[k]
-            du0 = u[j, 0] - u[i, 0]
-            du1 = u[j, 1] - u[i, 1]
-            du2 = u[j, 2] - u[i, 2]
-            d0 = d[k, 0]
-            d1 = d[k, 1]
-            d2 = d[k, 2]
-            g00 += du0 * d0
-            g01 += du0 * d1
-            g02 += du0 * d2
-            g10 += du1 * d0
-            g11 += du1 * d1
-            g12 += du1 * d2
-            g20 += du2 * d0
-            g21 += du2 * d1
-            g22 += du2 * d2
-            wsq += w[k] * (du0 * du0 + du1 * du1 + du2 * du2)
         if tau > 0.0:
-            for k in range(start, stop):
-                j = indices[k]
-                dv0 = v[j, 0] - v[i, 0]
-                dv1 = v[j, 1] - v[i, 1]
-                dv2 = v[j, 2] - v[i, 2]
-                d0 = d[k, 0]
-                d1 = d[k, 1]
-                d2 = d[k, 2]
-                h00 += dv0 * d0
-                h01 += dv0 * d1
-                h02 += dv0 * d2
-                h10 += dv1 * d0
-                h11 += dv1 * d1
-                h12 += dv1 * d2
-                h20 += dv2 * d0
-                h21 += dv2 * d1
-                h22 += dv2 * d2
+            h00, h01, h02, h10, h11, h12, h20, h21, h22, _ = nodal_gradient(
+                i, start, stop, indices, d, w, v)
         out_G[i, 0, 0] = g00
         out_G[i, 0, 1] = g01
         out_G[i, 0, 2] = g02

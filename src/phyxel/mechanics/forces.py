@@ -94,5 +94,6 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
 def displacement_gradients(nodes, nbr: Neighborhood) -> np.ndarray:
     """(n, 3, 3) float64 ∂u/∂X at the nodes for the current displacement (a new array)."""
     G = np.empty((nodes.count, 3, 3))
-    displacement_gradients_kernel(nbr.offsets, nbr.indices, nbr.d, nodes.displacement, G)
+    displacement_gradients_kernel(nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight,
+                                  nodes.displacement, G)
     return G

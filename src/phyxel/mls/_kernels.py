@@ -109,21 +109,42 @@ def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_A, out_Ainv,
                 out_Ainv[i, a, b] = Ainv[a, b]
 
 
+@njit(inline="always")
+def nodal_gradient(i, start, stop, indices, d, w, field):
+    """G = Σ_k (f_j − f_i) d_kᵀ over the pairs k = start..stop of node i (Pauly et al. 2005,
+    eq. 2; G_ab = ∂f_a/∂X_b), row by row, and Σ_k ω'_k |f_j − f_i|² (for the stabilisation)."""
+    g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
+    square = 0.0
+    for k in range(start, stop):
+        j = indices[k]
+        f0 = field[j, 0] - field[i, 0]
+        f1 = field[j, 1] - field[i, 1]
+        f2 = field[j, 2] - field[i, 2]
+        d0 = d[k, 0]
+        d1 = d[k, 1]
+        d2 = d[k, 2]
+        g00 += f0 * d0
+        g01 += f0 * d1
+        g02 += f0 * d2
+        g10 += f1 * d0
+        g11 += f1 * d1
+        g12 += f1 * d2
+        g20 += f2 * d0
+        g21 += f2 * d1
+        g22 += f2 * d2
+        square += w[k] * (f0 * f0 + f1 * f1 + f2 * f2)
+    return g00, g01, g02, g10, g11, g12, g20, g21, g22, square
+
+
 @njit_parallel
-def displacement_gradients(offsets, indices, d, u, out_G):
+def displacement_gradients(offsets, indices, d, w, u, out_G):
     """G_i = Σ_j (u_j − u_i) d_ijᵀ, so G_ab = ∂u_a/∂X_b (Pauly et al. 2005, eq. 2)."""
     n = offsets.shape[0] - 1
     for i in prange(n):
-        g = np.zeros((3, 3))
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            for a in range(3):
-                du = u[j, a] - u[i, a]
-                for b in range(3):
-                    g[a, b] += du * d[k, b]
+        g = nodal_gradient(i, offsets[i], offsets[i + 1], indices, d, w, u)
         for a in range(3):
             for b in range(3):
-                out_G[i, a, b] = g[a, b]
+                out_G[i, a, b] = g[3 * a + b]
 
 
 @njit_parallel
