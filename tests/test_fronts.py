@@ -124,16 +124,17 @@ def test_an_interior_front_crossing_the_surface_splits_into_an_open_front():
     front = CrackFront(nodes, closed=True, crack=0)
     inside = nodes[:, 1] < 0.05
 
-    def crossing(a, b):
+    def crossing(i, o):
+        a, b = nodes[i], nodes[o]
         t = (0.05 - a[1]) / (b[1] - a[1])
-        return a + t * (b - a)
+        return a + t * (b - a), -1
 
     pieces = split_at_surface(front, inside, crossing)
     assert len(pieces) == 1 and not pieces[0].closed
     ends = pieces[0].nodes[[0, -1]]
     np.testing.assert_allclose(ends[:, 1], 0.05, atol=1e-12)
     assert np.all(pieces[0].nodes[1:-1, 1] < 0.05)
-    assert not pieces[0].active[0] and not pieces[0].active[-1]
+    assert list(pieces[0].ends) == [-1, -1]
     assert split_at_surface(front, np.zeros(24, bool), crossing) == []
     two = split_at_surface(front, np.abs(nodes[:, 1]) > 0.03, crossing)
     assert len(two) == 2  # a band through the middle cuts the loop into two open fronts

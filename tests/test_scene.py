@@ -162,7 +162,8 @@ def test_defaults_of_a_minimal_scene(tmp_path):
     glass = scene.materials["glass"]
     for key in ("volume_stiffness", "damping", "plastic_yield", "plastic_creep", "plastic_max"):
         assert getattr(glass, key) == 0.0
-    assert glass.fracture_threshold == math.inf and glass.crack_speed == 0.0
+    assert glass.fracture_threshold == math.inf and glass.crack_speed is None
+    assert glass.crack_speed_factor == 0.0  # unbreakable: nothing propagates
     assert glass.propagation_history == 0.0 and glass.color == (0.75, 0.72, 0.68)
     body = scene.bodies[0]
     assert body.position == body.rotation == body.velocity == body.angular_velocity == (0, 0, 0)

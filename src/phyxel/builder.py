@@ -10,9 +10,12 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
+from phyxel.fracture.index import GrowingIndex
+from phyxel.fracture.stage import FractureEvents
 from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
 from phyxel.integrate.constraints import ConstraintSet, apply_constraints
@@ -20,6 +23,7 @@ from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.forces import ForceBuffers, material_table, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
 from phyxel.mls.neighborhood import Neighborhood, build_neighborhood
+from phyxel.mls.transparency import PairCuts
 from phyxel.model import BodyGeometry, Explosion, Model
 from phyxel.sampling.octree import sample_volume
 from phyxel.sampling.surface import sample_surface
@@ -53,6 +57,18 @@ class World:
     fronts: list = field(default_factory=list)
     crack_sheets: list[int] = field(default_factory=list)
     rest_tree: object = None
+    boundary_surfels: int = 0
+    fracture_rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    fracture_events: FractureEvents = field(default_factory=FractureEvents)
+    surfel_index: GrowingIndex = field(default_factory=GrowingIndex)
+    pair_cuts: PairCuts | None = None
+    surfel_cuts: PairCuts | None = None
+
+    def __post_init__(self):
+        if self.pair_cuts is None:
+            self.pair_cuts = PairCuts.empty(self.neighborhood.pair_count)
+        if self.surfel_cuts is None:
+            self.surfel_cuts = PairCuts.empty(len(self.embedding.indices))
 
 
 @dataclass
@@ -185,10 +201,27 @@ def build_world(scene) -> World:
         stable_time_step=dt_stable, undamped_time_step=timestep.stable_time_step(omega, 0.0),
         speed_limit=SPEED_LIMIT_FACTOR * (wave + prescribed),
         fracture_threshold=np.array([m.fracture_threshold for m in materials]),
-        crack_speed=np.array([m.crack_speed for m in materials]),
+        crack_speed=np.array([m.crack_speed_factor for m in materials]),
         propagation_history=np.array([m.propagation_history for m in materials]),
         bodies=tuple(s.geometry for s in samples),
         surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
+        crack_samples=scene.simulation.crack_samples,
     )
+    nodes.threshold[:] = _initiation_thresholds(model, nodes, nbr)
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
-                 embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)))
+                 embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
+                 rest_tree=cKDTree(nodes.rest_position), boundary_surfels=surfels.count,
+                 fracture_rng=np.random.default_rng([scene.simulation.seed, 1]))
+
+
+def _initiation_thresholds(model: Model, nodes: Nodes, nbr: Neighborhood) -> np.ndarray:
+    """(n,) the material's fracture threshold per node, but inf at nodes held by a
+    constraint and at their neighbours: a prescribed boundary is an artificial stress
+    raiser, and a crack started there would only cut the grip off."""
+    threshold = model.fracture_threshold[nodes.material].astype(float)
+    held = nodes.constraint >= 0
+    if held.any():
+        touching = np.zeros(nodes.count, bool)
+        touching[nbr.sources()[held[nbr.indices]]] = True
+        threshold[held | touching] = np.inf
+    return threshold

@@ -50,7 +50,8 @@ class Model:
     stabilization : κ, the dimensionless zero-energy-mode stabilisation strength;
     fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
-    surfel_spacing : (b,) mean boundary surfel radius per body [m].
+    surfel_spacing : (b,) mean boundary surfel radius per body [m];
+    crack_samples : random points per step tested for crack initiation.
     """
 
     name: str
@@ -76,6 +77,7 @@ class Model:
     propagation_history: np.ndarray
     bodies: tuple[BodyGeometry, ...]
     surfel_spacing: np.ndarray
+    crack_samples: int = 0
 
     @property
     def frame_time(self) -> float:

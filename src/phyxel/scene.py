@@ -236,6 +236,11 @@ class SimulationSettings(_Strict):
     seed: Annotated[int, _Range(lo=0)] = Field(
         0, description="Seed of every random choice (sampling jitter), >= 0."
     )
+    crack_samples: Annotated[int, _Range(lo=0)] = Field(
+        16,
+        description="Random surface and interior points per step where the stress is tested "
+        "for crack initiation, besides every node (Pauly et al. 2005, §3.2), >= 0.",
+    )
     stabilization: Annotated[float, _Range(lo=0)] = Field(
         0.1,
         description="Strength of the zero-energy-mode (hourglass) stabilization, >= 0, "
@@ -277,8 +282,10 @@ class Material(_Strict):
         description="Tensile principal stress that starts a crack [Pa], > 0; inf (or the "
         'string "inf") = never breaks.',
     )
-    crack_speed: NonNegative = Field(
-        0.0, description="Crack propagation factor α [m/(Pa·s)] in d = α λ (v × t), >= 0."
+    crack_speed: NonNegative | None = Field(
+        None,
+        description="Crack propagation factor α [m/(Pa·s)] in d = α λ (v × t), >= 0; absent = "
+        "a crack at the threshold stress runs at half the Rayleigh wave speed.",
     )
     propagation_history: UnitInterval = Field(
         0.0, description="Weight γ of the previous propagation direction, in [0, 1]."
@@ -301,6 +308,22 @@ class Material(_Strict):
         """Pressure wave speed c = sqrt((λ + 2μ + k_v) / ρ) [m/s] used by the CFL step."""
         stiffness = self.lame_lambda + 2.0 * self.lame_mu + self.volume_stiffness
         return math.sqrt(stiffness / self.density)
+
+    @property
+    def rayleigh_speed(self) -> float:
+        """Rayleigh surface wave speed c_R ≈ c_s (0.862 + 1.14 ν) / (1 + ν) [m/s] (Viktorov's
+        approximation), the limiting speed of a running crack."""
+        shear = math.sqrt(self.lame_mu / self.density)
+        return shear * (0.862 + 1.14 * self.poisson) / (1.0 + self.poisson)
+
+    @property
+    def crack_speed_factor(self) -> float:
+        """α [m/(Pa·s)]: ``crack_speed`` if given, else ½ c_R / threshold (0 if unbreakable)."""
+        if self.crack_speed is not None:
+            return self.crack_speed
+        if not math.isfinite(self.fracture_threshold):
+            return 0.0
+        return 0.5 * self.rayleigh_speed / self.fracture_threshold
 
 
 # ---------------------------------------------------------------------------------------------
@@ -564,6 +587,20 @@ class RenderSettings(_Strict):
     )
 
 
+class Notch(_Strict):
+    """A pre-cut crack: the disc of `radius` about `center` in the plane of `normal`, cut
+    into the body where it lies inside it. Its front (the disc's rim inside the body) is a
+    crack front like any other and grows when the stress there exceeds the threshold; a
+    centre on the surface gives the classic semicircular surface notch."""
+
+    body: str = Field(description="Name of the notched body.")
+    center: Vec3 = Field(description="Centre of the notch disc in rest space [m].")
+    normal: Vec3 = Field(description="Normal of the notch plane (non-zero; stored unit).")
+    radius: Positive = Field(description="Radius of the notch disc [m] (> 0).")
+
+    _unit_normal = field_validator("normal")(PlaneObstacle._unit_normal.__func__)
+
+
 # ---------------------------------------------------------------------------------------------
 # the scene
 
@@ -594,6 +631,7 @@ class Scene(_Strict):
     constraints: list[Constraint] = Field(default=[], description="[[constraints]] array.")
     obstacles: list[Obstacle] = Field(default=[], description="[[obstacles]] array.")
     forces: list[Force] = Field(default=[], description="[[forces]] array.")
+    notches: list[Notch] = Field(default=[], description="[[notches]] array (pre-cut cracks).")
     output: OutputSettings = Field(default_factory=OutputSettings, description="[output] table.")
     render: RenderSettings | None = Field(
         None, description="[render] table; absent = defaults with an automatic camera."
@@ -734,6 +772,13 @@ def _reference_problems(scene: "Scene") -> list[tuple[tuple[str | int, ...], str
                 f"{_did_you_mean(constraint.body, bodies)}"
             )
             problems.append((("constraints", index, "body"), unknown))
+    for index, notch in enumerate(scene.notches):
+        if notch.body not in first:
+            unknown = (
+                f"unknown body {notch.body!r}; defined bodies: {_names(bodies)}"
+                f"{_did_you_mean(notch.body, bodies)}"
+            )
+            problems.append((("notches", index, "body"), unknown))
     return problems
 
 

@@ -4,9 +4,11 @@ One time step is kick–drift–kick leap-frog around the force stages:
 
 1. contact — penalty forces against obstacles (§5)
 2. strain and stress — MLS displacement gradient, Green strain, plastic flow, stress, forces (§2)
-3. integrate — leap-frog (§5)
+3. fracture — initiate, propagate and split/merge/terminate crack fronts, sample fracture
+   surfaces, adapt the shape functions by the transparency method (§3)
+4. integrate — leap-frog (§5)
 
-Fracture (§3) and dynamic resampling (§4) slot in between stages 2 and 3.
+Dynamic resampling (§4) slots in between stages 3 and 4.
 """
 
 from __future__ import annotations
@@ -22,14 +24,15 @@ from scipy.sparse.csgraph import connected_components
 
 from phyxel.builder import World, build_world
 from phyxel.contact.obstacles import obstacle_forces
-from phyxel.fracture.surface import CrackSurface
+from phyxel.fracture.stage import add_notch, can_fracture, fracture_stage
+from phyxel.fracture.surface import CrackSet, CrackSurface
+from phyxel.fracture.surfels import visibility_points
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
 from phyxel.mechanics.forces import (
     ForceBuffers,
     compute_internal_forces,
     displacement_gradients,
-    node_stabilization,
 )
 from phyxel.mls.embedding import deform
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
@@ -104,6 +107,11 @@ class Simulation:
         self.scene = scene
         self._world = build_world(scene)
         self.model = self._world.model
+        names = [b.name for b in scene.bodies]
+        for notch in scene.notches:
+            add_notch(self._world, names.index(notch.body), notch.center, notch.normal,
+                      notch.radius)
+        self._fracturing = can_fracture(self._world)
         self._update_forces()
 
     # --- state access -------------------------------------------------------------------
@@ -163,15 +171,11 @@ class Simulation:
         w = self._world
         nodes = w.nodes
         w.crack_surfaces.append(surface)
+        cracks = CrackSet(w.crack_surfaces)
         changed = cut_neighborhood(w.neighborhood, nodes.rest_position, nodes.support_radius,
-                                   [surface])
-        cut_embedding(w.embedding, w.surfels.rest_position, nodes.rest_position,
-                      nodes.support_radius, [surface])
-        w.buffers.stab_coef[:] = node_stabilization(self.model.stabilization,
-                                                    self.model.material_params, nodes,
-                                                    w.neighborhood)
-        if w.scratch is not None:
-            w.scratch.stab_coef[:] = w.buffers.stab_coef
+                                   cracks, cuts=w.pair_cuts)
+        cut_embedding(w.embedding, lambda rows: visibility_points(w.surfels, rows),
+                      nodes.rest_position, nodes.support_radius, cracks, cuts=w.surfel_cuts)
         self._update_forces()
         return changed
 
@@ -193,6 +197,8 @@ class Simulation:
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)
         self._update_forces(update_plastic=True)
+        if self._fracturing:
+            fracture_stage(w, model.time_step)
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
 
     def _fire_explosions(self) -> None:

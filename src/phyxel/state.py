@@ -80,6 +80,7 @@ class Nodes(_Columns):
         "body": ((), np.int32),
         "constraint": ((), np.int32),
         "fragment": ((), np.int32),
+        "threshold": ((), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -99,6 +100,10 @@ class Nodes(_Columns):
     body = _column("body", "(n,) int32, index of the scene body the node belongs to")
     constraint = _column("constraint", "(n,) int32, index into Model.constraints, -1 = free")
     fragment = _column("fragment", "(n,) int32, fragment label (connected component)")
+    threshold = _column(
+        "threshold", "(n,) float64, principal stress that starts a crack here [Pa]; inf where "
+        "it never does (unbreakable, held by a constraint, or already near a crack)"
+    )
 
     @property
     def position(self) -> np.ndarray:

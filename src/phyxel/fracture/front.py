@@ -23,7 +23,9 @@ class CrackFront:
     crack : index of the crack (its surface and its two sheets);
     direction : (k, 3) float64 last propagation vectors d̄ [m/s] (history, §5 "Control");
     active : (k,) bool, False where the node has arrested or left the solid;
-    travel : (k,) float64 distance moved since the node last emitted surfels [m]."""
+    travel : (k,) float64 distance moved since the node last emitted surfels [m];
+    ends : (2,) int64 what the first and last node of an open front lie on: −1 the body's
+    boundary, c ≥ 0 the surface of crack c (§3.1)."""
 
     nodes: np.ndarray
     closed: bool
@@ -31,6 +33,7 @@ class CrackFront:
     direction: np.ndarray = field(default=None)  # type: ignore[assignment]
     active: np.ndarray = field(default=None)  # type: ignore[assignment]
     travel: np.ndarray = field(default=None)  # type: ignore[assignment]
+    ends: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self):
         self.nodes = np.asarray(self.nodes, float).reshape(-1, 3)
@@ -41,6 +44,8 @@ class CrackFront:
             self.active = np.ones(k, bool)
         if self.travel is None:
             self.travel = np.zeros(k)
+        self.ends = np.full(2, -1, np.int64) if self.ends is None else \
+            np.asarray(self.ends, np.int64)
 
     @property
     def count(self) -> int:
@@ -75,17 +80,21 @@ def principal_stress(stress_voigt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def propagation_vectors(nodes: np.ndarray, closed: bool, largest: np.ndarray,
                         direction: np.ndarray, away: np.ndarray, speed_factor: float,
-                        history: float, previous: np.ndarray) -> np.ndarray:
+                        history: float, previous: np.ndarray,
+                        tangential: bool = True) -> np.ndarray:
     """d̄_i = γ d_prev + (1 − γ) α λ_i (v_i × t_i), with v × t oriented along ``away``
     (the side not yet cut), Pauly et al. 2005, §3.2 and §5 "Control".
 
     largest : (k,) principal stress λ_i [Pa]; direction : (k, 3) its eigenvector v_i;
     away : (k, 3) a vector pointing from the cut part through the front; speed_factor : α
     [m/(Pa·s)]; history : γ ∈ [0, 1]; previous : (k, 3) last d̄ (zero for a new crack:
-    then the stress decides alone).
+    then the stress decides alone). With ``tangential`` False, ``direction`` already is the
+    unit propagation direction (v × t, oriented and smoothed).
     """
-    t = tangents(nodes, closed)
-    d = np.cross(direction, t)
+    if tangential:
+        d = np.cross(direction, tangents(nodes, closed))
+    else:
+        d = np.array(direction, float)
     flip = np.einsum("ij,ij->i", d, away) < 0
     d[flip] *= -1.0
     d *= (speed_factor * np.clip(largest, 0.0, None))[:, None]
@@ -94,14 +103,17 @@ def propagation_vectors(nodes: np.ndarray, closed: bool, largest: np.ndarray,
     return blended
 
 
-def sweep_triangles(old: np.ndarray, new: np.ndarray, closed: bool) -> np.ndarray:
+def sweep_triangles(old: np.ndarray, new: np.ndarray, closed: bool,
+                    tolerance: float = 1e-12) -> np.ndarray:
     """The surface a front sweeps from ``old`` to ``new`` node positions: two triangles per
-    front edge, (2e, 3, 3) float64 (DESIGN.md "A crack owns a swept surface")."""
+    front edge whose nodes moved more than ``tolerance`` [m], (2e, 3, 3) float64 (DESIGN.md
+    "A crack owns a swept surface")."""
     k = len(old)
     edges = [(i, (i + 1) % k) for i in range(k if closed else k - 1)]
+    moved = np.linalg.norm(np.asarray(new) - np.asarray(old), axis=1) > tolerance
     tris = []
     for a, b in edges:
-        if np.allclose(old[a], new[a]) and np.allclose(old[b], new[b]):
+        if not (moved[a] or moved[b]):
             continue
         tris.append([old[a], old[b], new[b]])
         tris.append([old[a], new[b], new[a]])
@@ -149,7 +161,7 @@ def _insert(front: CrackFront, spacing: float) -> CrackFront:
             out_active.append(active[i] or active[j])
             out_travel.append(np.inf)  # a new node emits surfels at once: no hole
     return CrackFront(np.asarray(out_nodes), front.closed, front.crack, np.asarray(out_dir),
-                      np.asarray(out_active), np.asarray(out_travel))
+                      np.asarray(out_active), np.asarray(out_travel), front.ends)
 
 
 def _thin(front: CrackFront, spacing: float) -> CrackFront:
@@ -167,7 +179,7 @@ def _thin(front: CrackFront, spacing: float) -> CrackFront:
                 and keep.sum() > 3):
             keep[i] = False
     return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
-                      front.active[keep], front.travel[keep])
+                      front.active[keep], front.travel[keep], front.ends)
 
 
 def _catmull_rom(p0, p1, p2, p3, u):
@@ -176,21 +188,21 @@ def _catmull_rom(p0, p1, p2, p3, u):
                   + (-p0 + 3 * p1 - 3 * p2 + p3) * u3)
 
 
-def split_at_surface(front: CrackFront, inside: np.ndarray,
-                     crossing) -> list[CrackFront]:
-    """Splitting (Pauly et al. 2005, §3.3, Fig. 5a): the nodes outside the solid are dropped;
-    each run of inside nodes becomes an open front whose end nodes are the crossings of its
-    boundary edges with the surface, ``crossing(a, b)`` giving the surface point between an
-    inside node a and an outside node b. A front with no inside node terminates ([]).
-    A front fully inside is returned unchanged."""
+def split_at_surface(front: CrackFront, inside: np.ndarray, crossing) -> list[CrackFront]:
+    """Splitting (Pauly et al. 2005, §3.3, Fig. 5a): the nodes outside the solid are dropped,
+    except those connected to an inside node, which become end nodes moved onto the surface:
+    ``crossing(i, o)`` gives (point, attachment) for inside node i and outside node o, the
+    attachment being −1 for the boundary or the index of the crack surface reached. Each run
+    of inside nodes becomes an open front. A front with no inside node terminates ([]); a
+    front fully inside is returned unchanged."""
     k = front.count
     if inside.all():
         return [front]
     if not inside.any():
         return []
-    runs: list[list[int]] = []
     start = int(np.flatnonzero(~inside)[0]) if front.closed else 0
     order = [(start + s) % k for s in range(k)] if front.closed else list(range(k))
+    runs: list[list[int]] = []
     current: list[int] = []
     for i in order:
         if inside[i]:
@@ -202,23 +214,20 @@ def split_at_surface(front: CrackFront, inside: np.ndarray,
         runs.append(current)
     pieces = []
     for run in runs:
-        idx = list(run)
-        nodes = [front.nodes[i] for i in idx]
-        before = (idx[0] - 1) % k if (front.closed or idx[0] > 0) else None
-        after = (idx[-1] + 1) % k if (front.closed or idx[-1] < k - 1) else None
-        ends_before = before is not None and not inside[before]
-        ends_after = after is not None and not inside[after]
-        if ends_before:
-            nodes.insert(0, crossing(front.nodes[idx[0]], front.nodes[before]))
-        if ends_after:
-            nodes.append(crossing(front.nodes[idx[-1]], front.nodes[after]))
-        rows = ([idx[0]] if ends_before else []) + idx + ([idx[-1]] if ends_after else [])
+        before = (run[0] - 1) % k if (front.closed or run[0] > 0) else None
+        after = (run[-1] + 1) % k if (front.closed or run[-1] < k - 1) else None
+        rows, nodes = list(run), [front.nodes[i] for i in run]
+        ends = [front.ends[0] if run[0] == 0 else -1, front.ends[1] if run[-1] == k - 1 else -1]
+        if before is not None and not inside[before]:
+            point, ends[0] = crossing(run[0], before)
+            rows.insert(0, before)
+            nodes.insert(0, point)
+        if after is not None and not inside[after]:
+            point, ends[1] = crossing(run[-1], after)
+            rows.append(after)
+            nodes.append(point)
         piece = CrackFront(np.asarray(nodes), False, front.crack, front.direction[rows],
-                           front.active[rows].copy(), front.travel[rows].copy())
-        if ends_before:
-            piece.active[0] = False  # end nodes ride on the surface
-        if ends_after:
-            piece.active[-1] = False
+                           front.active[rows].copy(), front.travel[rows].copy(), ends)
         if piece.count >= 2:
             pieces.append(piece)
     return pieces

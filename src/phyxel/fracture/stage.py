@@ -1,263 +1,307 @@
-"""The fracture stage of a time step (Pauly et al. 2005, §3.2, Fig. 8): propagate the crack
-fronts, then initiate new cracks where the principal stress exceeds the threshold.
+"""The fracture stage of a time step (Pauly et al. 2005, §3, Fig. 8): after the stresses,
+propagate the crack fronts, control their topology, initiate new cracks, sample the new
+fracture surfaces, and adapt the shape functions to the cuts.
 
-WORK IN PROGRESS (issue 3): this stage runs, but ``Simulation.step`` does not call it yet
-(it would go between the force update and the closing kick, as ``fracture_stage(world, dt)``).
-Tried on a bar pulled apart, it cut the bar, but it also started many small cracks near the
-constraints, and fronts running along the boundary grew without bound. Before it is wired in,
-it needs: threshold raising after initiation, snapping, merge/terminate, stress at crack nodes
-from visible nodes only, and end nodes that slide along the surface. The pure pieces it uses
-(``front.py``, ``surface.py``, ``mls/transparency.py``) are tested.
-
-Everything happens in rest space. After the fronts move, the swept triangles join their
-crack's surface, the node pairs near them get new transparency weights (and the affected
-nodes new shape functions), and crack nodes that moved a surfel radius emit a pair of
-fracture surfels with opposite normals.
-
-Not here yet (issue 3): the topology events (split, merge, terminate) and snapping. A front
-node that leaves the solid or whose stress falls below the threshold simply stops.
+Everything happens in rest space (DESIGN.md "Everything in rest space"). The work is local:
+only the nodes whose support reaches this step's swept triangles or the fronts get new
+transparency weights and shape functions, and only the surfels embedded near them are
+re-weighted.
 """
 
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from phyxel.fracture.front import (
-    CrackFront,
-    principal_stress,
-    propagation_vectors,
-    resample_front,
-    split_at_surface,
-    sweep_triangles,
-    tangents,
-)
-from phyxel.fracture.surface import CrackSurface
-from phyxel.mechanics.forces import node_stabilization
-from phyxel.mls.embedding import append_embedding, build_embedding
-from phyxel.mls.transparency import cut_embedding, cut_neighborhood, nodes_near
-from phyxel.mls.weights import weight
+from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
+from phyxel.fracture.initiation import Site, find_sites, new_front
+from phyxel.fracture.propagation import classify, propagate
+from phyxel.fracture.queries import boundary_gradient
+from phyxel.fracture.stress import sample_stress
+from phyxel.fracture.surface import CrackSet, CrackSurface
+from phyxel.fracture.surfels import emit_surfels, visibility_points
+from phyxel.fracture.topology import contracted, merge_ends, split
+from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
 
-__all__ = ["fracture_stage", "can_fracture"]
+__all__ = ["FractureEvents", "fracture_stage", "can_fracture", "add_notch"]
 
 log = logging.getLogger(__name__)
 
-STEP_CAP = 0.25
-"""Largest front advance per step, as a fraction of the local node spacing (DESIGN.md)."""
-EXCLUSION = 4.0
-"""No new crack starts within this many support radii of an existing crack node."""
+AHEAD = 0.5
+"""Where the stress of a crack node is measured: this many local node spacings ahead."""
+START_RADIUS = 1.5
+"""Radius of a new crack's circle of crack nodes, in surfel radii (above the snapping
+distance, so a crack started on the surface keeps an inside node)."""
 
 
-def can_fracture(model) -> bool:
-    return bool(np.isfinite(model.fracture_threshold).any())
+@dataclass
+class FractureEvents:
+    """Counts of the topological events so far (for the per-frame statistics)."""
+
+    initiated: int = 0
+    splits: int = 0
+    merges: int = 0
+    terminated: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class _StepWork:
+    """What this step touched: swept triangles (with their crack) and front points, for the
+    local updates."""
+
+    triangles: list[np.ndarray] = field(default_factory=list)
+    cracks: list[np.ndarray] = field(default_factory=list)
+    points: list[np.ndarray] = field(default_factory=list)
+
+    def swept(self, world) -> CrackSet:
+        """This step's triangles, with every crack's current fronts."""
+        if not self.triangles:
+            return CrackSet(world.crack_surfaces, np.zeros((0, 3, 3)), np.zeros(0, np.int32))
+        return CrackSet(world.crack_surfaces, np.concatenate(self.triangles),
+                        np.concatenate(self.cracks))
+
+
+def can_fracture(world) -> bool:
+    return bool(np.isfinite(world.nodes.threshold).any()) or bool(world.fronts)
 
 
 def fracture_stage(world, dt: float) -> None:
-    """Propagate every front by one step Δt [s], then initiate at most one new crack."""
-    changed = np.zeros(world.nodes.count, bool)
-    for front in world.fronts:
-        changed |= _propagate(world, front, dt)
-    _split(world)
-    changed |= _initiate(world)
-    if changed.any():
-        model = world.model
-        world.buffers.stab_coef[:] = node_stabilization(
-            model.stabilization, model.material_params, world.nodes, world.neighborhood)
-        if world.scratch is not None:
-            world.scratch.stab_coef[:] = world.buffers.stab_coef
-
-
-def _tree(world) -> cKDTree:
-    if world.rest_tree is None or world.rest_tree.n != world.nodes.count:
-        world.rest_tree = cKDTree(world.nodes.rest_position)
-    return world.rest_tree
-
-
-def _stress_at(world, points: np.ndarray) -> np.ndarray:
-    """(m, 6) stress at rest points by weighted averaging of the nodes whose support covers
-    them (§3.2; the smoothing stabilises propagation)."""
-    nodes = world.nodes
-    h = nodes.support_radius
-    found = _tree(world).query_ball_point(points, r=float(h.max()))
-    out = np.zeros((len(points), 6))
-    for p, hits in enumerate(found):
-        hits = np.asarray(hits, np.int64)
-        if len(hits) == 0:
-            continue
-        w = weight(np.linalg.norm(nodes.rest_position[hits] - points[p], axis=1) / h[hits])
-        if w.sum() > 0:
-            out[p] = (w[:, None] * world.buffers.stress[hits]).sum(0) / w.sum()
-    return out
-
-
-def _local_spacing(world, points: np.ndarray) -> np.ndarray:
-    _, nearest = _tree(world).query(points)
-    return world.nodes.spacing[nearest]
-
-
-def _propagate(world, front: CrackFront, dt: float) -> np.ndarray:
-    model, nodes = world.model, world.nodes
-    surface = world.crack_surfaces[front.crack]
-    sheet = world.sheets[surface_sheet(world, front.crack)]
-    body, material = sheet.body, int(nodes.material[nodes.body == sheet.body][0])
-    lam, v = principal_stress(_stress_at(world, front.nodes))
-    inside = model.bodies[body].signed_distance(front.nodes) < 0.0
-    # arrest where the stress falls below the threshold (and restart where it rises again);
-    # the end nodes of an open front stay on the surface
-    front.active = inside & (lam >= model.fracture_threshold[material])
-    if not front.closed:
-        front.active[[0, -1]] = False
-    if not front.active.any():
-        return np.zeros(nodes.count, bool)
-    away = front.nodes - front.nodes.mean(axis=0) if front.closed else front.direction
-    d = propagation_vectors(front.nodes, front.closed, lam, v, away,
-                            model.crack_speed[material], model.propagation_history[material],
-                            front.direction)
-    step = d * dt
-    cap = STEP_CAP * _local_spacing(world, front.nodes)
-    length = np.linalg.norm(step, axis=1)
-    step *= np.minimum(1.0, cap / np.maximum(length, 1e-300))[:, None]
-    step[~front.active] = 0.0
-    old = front.nodes.copy()
-    front.nodes = front.nodes + step
-    front.direction = np.where(front.active[:, None], d, front.direction)
-    front.travel = front.travel + np.linalg.norm(step, axis=1)
-    swept = sweep_triangles(old, front.nodes, front.closed)
-    radius = float(model.surfel_spacing[body])
-    resampled = resample_front(front, radius)
-    front.nodes, front.direction = resampled.nodes, resampled.direction
-    front.active, front.travel = resampled.active, resampled.travel
-    surface.triangles = np.concatenate([surface.triangles, swept])
-    surface.set_fronts([f for f in world.fronts if f.crack == front.crack])
-    changed = _cut(world, surface, swept)
-    _emit_surfels(world, front, radius)
-    return changed
-
-
-def _split(world) -> None:
-    """Fronts that crossed the boundary split there (§3.3); fronts left outside terminate."""
-    kept = []
-    for front in world.fronts:
-        body = world.sheets[surface_sheet(world, front.crack)].body
-        geometry = world.model.bodies[body]
-        inside = geometry.signed_distance(front.nodes) < 0.0
-        pieces = split_at_surface(front, inside,
-                                  lambda a, b, g=geometry: _surface_crossing(g, a, b))
-        if len(pieces) != 1 or pieces[0] is not front:
-            log.info("crack %d: front split into %d", front.crack, len(pieces))
-        kept.extend(pieces)
-    world.fronts = kept
-    for crack, surface in enumerate(world.crack_surfaces):
-        surface.set_fronts([f for f in kept if f.crack == crack])
-
-
-def _surface_crossing(geometry, inside_point, outside_point, iterations: int = 30):
-    """The boundary point between an inside and an outside rest point (bisection on the
-    body's signed distance)."""
-    a, b = np.asarray(inside_point, float), np.asarray(outside_point, float)
-    for _ in range(iterations):
-        mid = 0.5 * (a + b)
-        if geometry.signed_distance(mid[None])[0] < 0.0:
-            a = mid
-        else:
-            b = mid
-    return 0.5 * (a + b)
-
-
-def surface_sheet(world, crack: int) -> int:
-    """Index of the + sheet of a crack (the − sheet follows it)."""
-    return world.crack_sheets[crack]
-
-
-def _cut(world, surface: CrackSurface, triangles: np.ndarray) -> np.ndarray:
-    nodes = world.nodes
-    near = nodes_near(triangles, nodes.rest_position, nodes.support_radius)
-    return cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
-                            [surface], near)
-
-
-def _initiate(world) -> np.ndarray:
-    model, nodes = world.model, world.nodes
-    S = world.buffers.stress
-    threshold = model.fracture_threshold[nodes.material]
-    bound = np.sqrt((S[:, :3] ** 2).sum(1) + 2 * (S[:, 3:] ** 2).sum(1))  # ≥ λ_max
-    candidates = np.flatnonzero(bound > threshold)
-    if len(candidates) == 0:
-        return np.zeros(nodes.count, bool)
-    lam, v = principal_stress(S[candidates])
-    over = lam > threshold[candidates]
-    candidates, lam, v = candidates[over], lam[over], v[over]
-    if len(candidates) == 0:
-        return np.zeros(nodes.count, bool)
+    """One fracture step of Δt [s] (the order of §5 / Fig. 8)."""
+    work = _StepWork()
+    cracks = CrackSet(world.crack_surfaces)
     if world.fronts:
-        existing = np.concatenate([f.nodes for f in world.fronts])
-        distance, _ = cKDTree(existing).query(nodes.rest_position[candidates])
-        free = distance > EXCLUSION * nodes.support_radius[candidates]
-        candidates, lam, v = candidates[free], lam[free], v[free]
-        if len(candidates) == 0:
-            return np.zeros(nodes.count, bool)
-    best = int(np.argmax(lam / threshold[candidates]))
-    i, normal = candidates[best], v[best]
-    crack = len(world.crack_surfaces)
-    centre = nodes.rest_position[i]
-    a = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(normal, a)
-    r0 = float(nodes.spacing[i])
-    angles = np.array([0.0, 2 * np.pi / 3, 4 * np.pi / 3])
-    ring = centre + r0 * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * b)
-    triangles = np.array([[centre, ring[k], ring[(k + 1) % 3]] for k in range(3)])
-    world.crack_sheets.append(len(world.sheets))
-    body = int(nodes.body[i])
-    for _ in (0, 1):
-        world.sheets.append(Sheet(index=len(world.sheets), kind=SHEET_FRACTURE, body=body,
-                                  crack=crack))
-    surface = CrackSurface(triangles, ring, front_closed=True)
-    world.crack_surfaces.append(surface)
-    front = CrackFront(ring, closed=True, crack=crack)
-    front.travel[:] = np.inf
-    world.fronts.append(front)
-    log.info("crack %d starts at node %d (σ₁ = %.3g Pa)", crack, i, lam[best])
-    changed = _cut(world, surface, triangles)
-    _emit_surfels(world, front, float(world.model.surfel_spacing[body]))
-    return changed
+        _advance_fronts(world, cracks, dt, work)
+    _initiate(world, CrackSet(world.crack_surfaces), work)
+    if work.triangles or work.points:
+        _adapt(world, work)
 
 
-def _emit_surfels(world, front: CrackFront, radius: float) -> None:
-    """A surfel pair (opposite normals, the crack's two sheets) at every crack node that moved
-    at least a surfel radius since its last pair (§3.2, Fig. 3)."""
-    emit = front.active & (front.travel >= radius)
-    if not emit.any():
-        return
-    t = tangents(front.nodes, front.closed)[emit]
-    d = front.direction[emit]
-    normal = np.cross(t, d)
-    length = np.linalg.norm(normal, axis=1)
-    fallback = length < 1e-12
-    if fallback.any():  # a new crack: the plane of its initial triangles
-        tri = world.crack_surfaces[front.crack].triangles[0]
-        plane = np.cross(tri[1] - tri[0], tri[2] - tri[0])
-        normal[fallback] = plane
-        length[fallback] = np.linalg.norm(plane)
-    normal /= length[:, None]
-    points = front.nodes[emit]
-    sheet = world.crack_sheets[front.crack]
-    body = world.sheets[sheet].body
-    positions = np.concatenate([points, points])
-    normals = np.concatenate([normal, -normal])
-    count = len(positions)
-    world.surfels.append(rest_position=positions, rest_normal=normals,
-                         radius=np.full(count, radius),
-                         sheet=np.repeat([sheet, sheet + 1], len(points)),
-                         kind=np.full(count, SHEET_FRACTURE), body=np.full(count, body))
+# --- propagation and topology -------------------------------------------------------------
+def _body_of(world, front: CrackFront) -> int:
+    return world.sheets[world.crack_sheets[front.crack]].body
+
+
+def _radius(world, front: CrackFront) -> float:
+    return float(world.model.surfel_spacing[_body_of(world, front)])
+
+
+def _advance_fronts(world, cracks: CrackSet, dt: float, work: _StepWork) -> None:
+    model, nodes = world.model, world.nodes
+    fronts = world.fronts
+    points = np.concatenate([f.nodes for f in fronts])
+    stress, nearest = _front_stress(world)
+    _, closest = world.rest_tree.query(points)
+    nearest = np.where(nearest >= 0, nearest, closest)
+    base = model.fracture_threshold[nodes.material[nearest]]
+    spacing = nodes.spacing[closest]
+    olds, start = [], 0
+    for f in fronts:
+        rows = slice(start, start + f.count)
+        start += f.count
+        material = int(nodes.material[nearest[rows]][0])
+        olds.append(propagate(f, stress[rows], base[rows], dt, model.crack_speed[material],
+                              model.propagation_history[material], spacing[rows],
+                              smoothing=float(spacing[rows].mean())))
+    snap = np.array([_radius(world, f) for f in fronts])
+    moves = classify(fronts, olds, lambda f: model.bodies[_body_of(world, f)], cracks, snap,
+                     gradient_step=1e-3 * float(snap.min()))
+    kept: list[CrackFront] = []
+    for move, d in zip(moves, snap, strict=True):
+        if not _sweep(world, move, d, work) and not move.outside[1:-1].any():
+            kept.append(move.front)  # arrested: nothing changes, not even its end nodes
+            move.front.nodes = move.old
+            continue
+        work.points.append(move.old)
+        pieces = split(move)
+        if pieces:  # a loop that opens, or a front cut in several pieces, is a split
+            opened = move.front.closed and not pieces[0].closed
+            world.fracture_events.splits += len(pieces) - 1 + int(opened)
+        for piece in pieces:
+            if contracted(piece, d):
+                world.fracture_events.terminated += 1
+                work.points.append(piece.nodes)
+            else:
+                kept.append(piece)
+        if not pieces:
+            world.fracture_events.terminated += 1
+    kept, merges = merge_ends(kept, float(snap.min()), lambda keep, drop: _join(world, keep,
+                                                                                drop))
+    world.fracture_events.merges += merges
+    world.fronts = [resample_front(f, _radius(world, f)) for f in kept]
+    if work.points:
+        for f in world.fronts:
+            work.points.append(f.nodes)
+    _set_fronts(world)
+
+
+def _front_stress(world) -> tuple[np.ndarray, np.ndarray]:
+    """Stress at every crack node from the nodes visible to it (§3.2), measured a little
+    ahead of the node (AHEAD local node spacings, along its last propagation direction):
+    the stress ahead of a tip governs its growth, while the faces just behind it are
+    relaxed."""
     nodes = world.nodes
-    probe = positions + 1e-3 * radius * normals  # each surfel sees only its own side
-    more = build_embedding(probe, np.full(count, body), nodes.rest_position,
-                           nodes.support_radius, nodes.body)
-    cut_embedding(more, probe, nodes.rest_position, nodes.support_radius,
-                  world.crack_surfaces)
-    world.embedding = append_embedding(world.embedding, more)
-    front.travel[emit] = 0.0
+    probes = []
+    for f in world.fronts:
+        has = np.linalg.norm(f.direction, axis=1) > 0
+        away = np.where(has[:, None], f.direction, f.nodes - f.nodes.mean(axis=0))
+        length = np.linalg.norm(away, axis=1, keepdims=True)
+        away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
+        _, closest = world.rest_tree.query(f.nodes)
+        probes.append(f.nodes + AHEAD * nodes.spacing[closest, None] * away)
+    return sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
+                         nodes.support_radius, world.buffers.stress, np.concatenate(probes))
+
+
+def _sweep(world, move, snap: float, work: _StepWork) -> bool:
+    """The triangles the front swept this step join its crack's surface. Nodes that reached
+    a surface sweep to their surface point; at the boundary a little beyond it, so no node
+    pair near the surface slips past the cut."""
+    target = np.where(move.outside[:, None], move.surface_point, move.new)
+    at_boundary = move.outside & (move.attach < 0)
+    if at_boundary.any():
+        geometry = world.model.bodies[_body_of(world, move.front)]
+        out = boundary_gradient(geometry, target[at_boundary], 1e-3 * snap)
+        target[at_boundary] += 0.5 * snap * out
+    triangles = sweep_triangles(move.old, target, move.front.closed, tolerance=1e-4 * snap)
+    if len(triangles):
+        surface = world.crack_surfaces[move.front.crack]
+        surface.triangles = np.concatenate([surface.triangles, triangles])
+        work.triangles.append(triangles)
+        work.cracks.append(np.full(len(triangles), move.front.crack, np.int32))
+    return len(triangles) > 0
+
+
+def _join(world, keep: int, drop: int) -> None:
+    """Two cracks' fronts merged: crack ``drop``'s surface becomes part of crack ``keep``'s
+    (its sheets stay: merged fracture faces meet at a crease, §3.3)."""
+    surfaces = world.crack_surfaces
+    surfaces[keep].triangles = np.concatenate([surfaces[keep].triangles,
+                                               surfaces[drop].triangles])
+    surfaces[drop].triangles = np.zeros((0, 3, 3))
+    for cuts in (world.pair_cuts, world.surfel_cuts):  # partly cut pairs follow the new front
+        cuts.crack[cuts.crack == drop] = keep
+    log.info("crack %d merged into crack %d", drop, keep)
+
+
+def _set_fronts(world) -> None:
+    for crack, surface in enumerate(world.crack_surfaces):
+        surface.set_fronts([f for f in world.fronts if f.crack == crack])
+
+
+# --- initiation ---------------------------------------------------------------------------
+def _initiate(world, cracks: CrackSet, work: _StepWork) -> None:
+    """Start the cracks of this step."""
+    model, nodes = world.model, world.nodes
+    if not np.isfinite(nodes.threshold).any():
+        return
+    sites = find_sites(world, cracks, world.fracture_rng, model.crack_samples)
+    if not sites:
+        return
+    for site in sites:
+        _start_crack(world, site, cracks, work)
+        world.fracture_events.initiated += 1
+    _set_fronts(world)
+
+
+def _start_crack(world, site: Site, cracks: CrackSet, work: _StepWork,
+                 radius: float | None = None) -> None:
+    """A new crack at ``site``: its two sheets, its surface (the triangles from the centre
+    to its circle of crack nodes) and its front, split where it sticks out of the body."""
+    model, nodes = world.model, world.nodes
+    body = int(nodes.body[site.node])
+    spacing = float(model.surfel_spacing[body])
+    radius = START_RADIUS * spacing if radius is None else radius
+    count = max(3, int(np.ceil(2 * np.pi * radius / spacing)))
+    crack = len(world.crack_surfaces)
+    front = new_front(site, crack, radius, model.bodies[body], count)
+    world.crack_sheets.append(len(world.sheets))
+    boundary = tuple(s.index for s in world.sheets if s.body == body and s.kind != SHEET_FRACTURE)
+    for side in (0, 1):
+        index = len(world.sheets)
+        world.sheets.append(Sheet(index=index, kind=SHEET_FRACTURE, body=body, crack=crack,
+                                  creases=(index + 1 - 2 * side, *boundary)))
+    centre = np.repeat(site.point[None], front.count, axis=0)
+    world.crack_surfaces.append(CrackSurface(np.zeros((0, 3, 3)), normal=site.normal))
+    move = classify([front], [centre], lambda f, g=model.bodies[body]: g, cracks,
+                    np.array([spacing]), gradient_step=1e-3 * spacing)[0]
+    _sweep(world, move, spacing, work)
+    pieces = [p for p in split(move) if not contracted(p, spacing)]
+    world.fronts.extend(resample_front(p, spacing) for p in pieces)
+    work.points.append(front.nodes)
+    log.info("crack %d starts at %s (σ₁ = %.3g Pa, %s)", crack, np.round(site.point, 4),
+             site.stress, "surface" if any(not p.closed for p in pieces) else "interior")
+
+
+def add_notch(world, body: int, center, normal, radius: float) -> None:
+    """Cut a pre-made crack (a notch): the disc of ``radius`` [m] about ``center`` in the
+    plane of ``normal``, where it lies inside the body; its rim inside the body is its
+    front, free to grow."""
+    nodes = world.nodes
+    center = np.asarray(center, float)
+    members = np.flatnonzero(nodes.body == body)
+    nearest = members[np.argmin(np.linalg.norm(nodes.rest_position[members] - center, axis=1))]
+    site = Site(center, np.asarray(normal, float), 0.0, int(nearest))
+    work = _StepWork()
+    _start_crack(world, site, CrackSet(world.crack_surfaces), work, radius)
+    _set_fronts(world)
+    for front in world.fronts:  # the notch faces behind the rim are cut fully
+        front.travel[:] = np.inf
+    _adapt(world, work)
+    _fill_faces(world, world.crack_surfaces[-1], world.crack_sheets[-1], body)
+
+
+def _fill_faces(world, surface: CrackSurface, sheet: int, body: int) -> None:
+    """Surfel pairs on a pre-cut crack's faces (inside the body, on a grid of the surfel
+    spacing), so a notch is closed like the boundary."""
+    spacing = float(world.model.surfel_spacing[body])
+    geometry = world.model.bodies[body]
+    points = []
+    for tri in surface.triangles:
+        e1, e2 = tri[1] - tri[0], tri[2] - tri[0]
+        steps = int(np.ceil(max(np.linalg.norm(e1), np.linalg.norm(e2)) / spacing)) + 1
+        u, v = np.meshgrid(np.linspace(0, 1, steps), np.linspace(0, 1, steps))
+        keep = (u + v) <= 1.0
+        points.append(tri[0] + u[keep][:, None] * e1 + v[keep][:, None] * e2)
+    if not points:
+        return
+    points = np.concatenate(points)
+    points = points[geometry.signed_distance(points) < 0.0]
+    if len(points) == 0:
+        return
+    _, unique = np.unique(np.round(points / (0.5 * spacing)), axis=0, return_index=True)
+    points = points[np.sort(unique)]
+    front = CrackFront(points, closed=False, crack=len(world.crack_surfaces) - 1)
+    front.travel[:] = np.inf  # no direction: the surfels take the notch plane's normal
+    emit_surfels(world, front, spacing, surface.normal)
+
+
+# --- adaptation of the discretisation -------------------------------------------------------
+def _adapt(world, work: _StepWork) -> None:
+    """Transparency weights and shape functions of the nodes near this step's changes, the
+    embeddings of the surfels near them, new fracture surfels, raised thresholds. Only this
+    step's triangles are tested against node pairs; pairs cut partly before follow the
+    fronts through their recorded crossing points (``PairCuts``)."""
+    nodes, surfels = world.nodes, world.surfels
+    swept = work.swept(world)
+    centres = np.concatenate([t.mean(axis=1) for t in work.triangles] + work.points)
+    radius = float(nodes.support_radius.max()) + swept.reach
+    near_rows = np.unique(np.concatenate(
+        [np.asarray(h, np.int64) for h in world.rest_tree.query_ball_point(centres, r=radius)]
+        + [np.zeros(0, np.int64)]))
+    near = np.zeros(nodes.count, bool)
+    near[near_rows] = True
+    cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
+                               swept, near, world.pair_cuts)
+    nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
+    rows = world.surfel_index.query_ball(surfels.rest_position, centres, radius)
+    cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
+                  nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)
+    for front in world.fronts:
+        surface = world.crack_surfaces[front.crack]
+        emit_surfels(world, front, _radius(world, front), surface.normal)

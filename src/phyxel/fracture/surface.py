@@ -12,20 +12,23 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-__all__ = ["CrackSurface", "planar_cut"]
+__all__ = ["CrackSurface", "CrackSet", "planar_cut"]
 
 
 @dataclass
 class CrackSurface:
     """triangles : (m, 3, 3) float64 rest-space triangles [m];
     front : (k, 3) float64 ordered crack-front nodes [m] (empty: the crack has no front
-    inside the material, every crossing cuts fully); front_closed : the front is a loop."""
+    inside the material, every crossing cuts fully); front_closed : the front is a loop;
+    normal : (3,) the crack's initial plane normal (its + sheet faces along it)."""
 
     triangles: np.ndarray
     front: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     front_closed: bool = False
     segments: np.ndarray | None = None
+    normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
     def set_fronts(self, fronts) -> None:
         """Use the segments of several fronts (objects with ``nodes`` and ``closed``) that
@@ -46,6 +49,55 @@ class CrackSurface:
         ends = np.roll(front, -1, axis=0) if self.front_closed else front[1:]
         starts = front if self.front_closed else front[:-1]
         return np.stack([starts, ends], axis=1)
+
+
+class CrackSet:
+    """Crack surfaces flattened for the kernels, with a search tree over their triangles:
+    triangles (t, 3, 3), crack (t,) int32 owner, front_segments (s, 2, 3) with front_offsets
+    (c+1,) per crack, reach = the largest triangle circumradius bound [m].
+
+    ``triangles``/``triangle_crack`` restrict the triangles to a subset (say, the ones swept
+    this step) while the fronts of every crack still count for d_s."""
+
+    def __init__(self, surfaces: list[CrackSurface], triangles: np.ndarray | None = None,
+                 triangle_crack: np.ndarray | None = None):
+        if triangles is None:
+            triangles = np.concatenate(
+                [s.triangles for s in surfaces] or [np.zeros((0, 3, 3))])
+            triangle_crack = np.repeat(np.arange(len(surfaces)),
+                                       [len(s.triangles) for s in surfaces])
+        self.triangles = np.asarray(triangles, float).reshape(-1, 3, 3)
+        self.crack = np.asarray(triangle_crack, np.int32).reshape(-1)
+        segments = [s.front_segments() for s in surfaces]
+        self.front_segments = np.concatenate(segments or [np.zeros((0, 2, 3))]).reshape(-1, 2, 3)
+        self.front_offsets = np.zeros(len(surfaces) + 1, np.int64)
+        np.cumsum([len(s) for s in segments], out=self.front_offsets[1:])
+        centroid = self.triangles.mean(axis=1) if len(self.triangles) else np.zeros((0, 3))
+        self.reach = float(np.linalg.norm(self.triangles - centroid[:, None], axis=2).max(
+            initial=0.0))
+        self.tree = cKDTree(centroid) if len(centroid) else None
+
+    def without(self, surfaces: list[CrackSurface], crack: int) -> CrackSet:
+        """The same fronts, with the triangles of every crack but ``crack``."""
+        keep = self.crack != crack
+        return CrackSet(surfaces, self.triangles[keep], self.crack[keep])
+
+    def __len__(self) -> int:
+        return len(self.triangles)
+
+    def candidates(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CSR (offsets, indices) of the triangles that may meet a segment of length ≤ radius
+        (scalar or per point) starting at each point, and the (m,) bool mask of points with
+        any candidate."""
+        m = len(points)
+        if self.tree is None or m == 0:
+            return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
+        found = self.tree.query_ball_point(points, r=np.asarray(radius) + self.reach)
+        counts = np.array([len(f) for f in found], np.int64)
+        offsets = np.zeros(m + 1, np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        flat = np.concatenate([np.asarray(f, np.int64) for f in found])
+        return offsets, flat.astype(np.int64), counts > 0
 
 
 def planar_cut(point, normal, half_size: float, front=None) -> CrackSurface:

@@ -62,6 +62,9 @@ def stabilization_coefficients(strength: float, young: np.ndarray, volume: np.nd
     The stabilisation energy ½ c_i Σ_j ω'_ij |r_ij|² then reads κ E V × (weighted mean squared
     non-affine strain), so κ (``simulation.stabilization``) is dimensionless and
     resolution independent. It vanishes for any affine field, hence for rigid motion.
+    Computed once, for the uncut body: cracks remove pairs from the sum Σ ω' |r|², so a
+    node's stabilisation weakens with its visible neighbours instead of stiffening as its
+    cut moment matrix shrinks.
     """
     moment = np.trace(nbr.A, axis1=1, axis2=2)
     return np.divide(strength * young * volume, moment, out=np.zeros_like(volume),

@@ -263,17 +263,54 @@ def distance_to_segments(x, segments):
     return best
 
 
+@njit(inline="always")
+def _segment_hits_triangle(p, q, tri, out_point):
+    """segment_triangle without temporaries, after an axis-aligned box reject: the
+    parameter t ∈ [0, 1] where segment p→q meets triangle tri (3, 3), or −1."""
+    for c in range(3):
+        lo = min(p[c], q[c])
+        hi = max(p[c], q[c])
+        if max(tri[0, c], tri[1, c], tri[2, c]) < lo or min(tri[0, c], tri[1, c], tri[2, c]) > hi:
+            return -1.0
+    e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
+    e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
+    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    px_, py_, pz_ = dy * e2z - dz * e2y, dz * e2x - dx * e2z, dx * e2y - dy * e2x
+    det = e1x * px_ + e1y * py_ + e1z * pz_
+    if abs(det) < 1e-300:
+        return -1.0
+    inv = 1.0 / det
+    tx, ty, tz = p[0] - tri[0, 0], p[1] - tri[0, 1], p[2] - tri[0, 2]
+    u = (tx * px_ + ty * py_ + tz * pz_) * inv
+    if u < 0.0 or u > 1.0:
+        return -1.0
+    qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x
+    v = (dx * qx + dy * qy + dz * qz) * inv
+    if v < 0.0 or u + v > 1.0:
+        return -1.0
+    t = (e2x * qx + e2y * qy + e2z * qz) * inv
+    if t < 0.0 or t > 1.0:
+        return -1.0
+    out_point[0] = p[0] + t * dx
+    out_point[1] = p[1] + t * dy
+    out_point[2] = p[2] + t * dz
+    return t
+
+
 @njit_parallel
 def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
                          triangles, triangle_crack, front_segments, front_offsets, kappa,
-                         source_mask, base_weight, out_weight):
+                         source_mask, weight_inout, cut_crack, cut_point):
     """Transparency weights for the pairs (p, j) of a CSR over sources p (Organ et al. 1996;
     Pauly et al. 2005, §2.1): if the segment P_p→X_j crosses a crack surface at x_s, at
     distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
-    the most opaque crossing counts, capped by ``base_weight`` (cuts never heal); a crack with
-    no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings P = surfels
-    and h_pair = h_j. ``candidates`` (CSR per source) lists the triangles near source p; the
-    front segments of crack c are ``front_segments[front_offsets[c]:front_offsets[c+1]]``."""
+    the most opaque crossing counts, and weights only ever decrease (cuts never heal); a
+    crack with no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings
+    P = surfels and h_pair = h_j. ``candidates`` (CSR per source) lists the triangles to test
+    for source p; the front segments of crack c are
+    ``front_segments[front_offsets[c]:front_offsets[c+1]]``. A pair left partly cut records
+    its crack and x_s in ``cut_crack``/``cut_point`` (so later front motion can update it
+    without new segment tests); a pair cut fully gets cut_crack = −1."""
     m = offsets.shape[0] - 1
     for p in prange(m):
         if not source_mask[p]:
@@ -281,21 +318,78 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
         hit = np.empty(3)
         for k in range(offsets[p], offsets[p + 1]):
             j = indices[k]
-            best = base_weight[k]
-            if best > 0.0:
-                r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
-                for q in range(candidate_offsets[p], candidate_offsets[p + 1]):
-                    t = candidates[q]
-                    if segment_triangle(P[p], X[j], triangles[t, 0], triangles[t, 1],
-                                        triangles[t, 2], hit) < 0.0:
-                        continue
-                    crack = triangle_crack[t]
-                    d_s = distance_to_segments(
-                        hit, front_segments[front_offsets[crack]:front_offsets[crack + 1]])
-                    if d_s == np.inf:
-                        best = 0.0
-                        break
+            best = weight_inout[k]
+            if best <= 0.0:
+                continue
+            r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
+            for q in range(candidate_offsets[p], candidate_offsets[p + 1]):
+                t = candidates[q]
+                if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
+                    continue
+                crack = triangle_crack[t]
+                d_s = distance_to_segments(
+                    hit, front_segments[front_offsets[crack]:front_offsets[crack + 1]])
+                value = 0.0
+                if d_s < np.inf:
                     value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
-                    if value < best:
-                        best = value
-            out_weight[k] = best
+                if value < best:
+                    best = value
+                    cut_crack[k] = crack if value > 0.0 else -1
+                    for c in range(3):
+                        cut_point[k, c] = hit[c]
+                if best <= 0.0:
+                    break
+            weight_inout[k] = best
+
+
+@njit_parallel
+def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, front_offsets,
+                         kappa, weight_inout, cut_crack, cut_point):
+    """The partly cut pairs ``pairs`` after their cracks' fronts moved: d_s is measured again
+    from the recorded crossing x_s; weights only decrease; a pair whose crack has no front
+    left is cut fully (cut_crack = −1)."""
+    for q in prange(pairs.shape[0]):
+        k = pairs[q]
+        crack = cut_crack[k]
+        if crack < 0:
+            continue
+        p = source[q]
+        j = indices[k]
+        d_s = distance_to_segments(
+            cut_point[k], front_segments[front_offsets[crack]:front_offsets[crack + 1]])
+        value = 0.0
+        if d_s < np.inf:
+            r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
+            value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
+        if value < weight_inout[k]:
+            weight_inout[k] = value
+        if weight_inout[k] <= 0.0:
+            cut_crack[k] = -1
+
+
+@njit_parallel
+def visible_through_nodes(point_offsets, point_nodes, anchor, offsets, indices,
+                          transparency_weight, out_visible):
+    """For the candidate pairs (p, j) of a CSR over points, whether node j is seen from
+    point p as its anchor node i = anchor[p] sees it: j == i, or the pair (i, j) still
+    couples (ω'_ij > 0). Rows of ``indices`` are sorted (binary search)."""
+    for p in prange(point_offsets.shape[0] - 1):
+        i = anchor[p]
+        for k in range(point_offsets[p], point_offsets[p + 1]):
+            j = point_nodes[k]
+            if i < 0:
+                out_visible[k] = False
+                continue
+            if j == i:
+                out_visible[k] = True
+                continue
+            lo = offsets[i]
+            hi = offsets[i + 1]
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if indices[mid] < j:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            out_visible[k] = lo < offsets[i + 1] and indices[lo] == j and \
+                transparency_weight[lo] > 0.0

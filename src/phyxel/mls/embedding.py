@@ -13,6 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
+from phyxel.mls.weights import weight as weight_function
 
 __all__ = ["Embedding", "build_embedding", "deform", "append_embedding"]
 
@@ -20,11 +21,20 @@ __all__ = ["Embedding", "build_embedding", "deform", "append_embedding"]
 @dataclass
 class Embedding:
     """CSR over points: offsets (m+1,) int64, indices (nnz,) int32 node j, weight (nnz,)
-    float64 normalised FFD weights (each point's weights sum to 1)."""
+    float64 normalised FFD weights (each point's weights sum to 1), raw (nnz,) the weights
+    before normalisation (ω(|P − X_j|/h_j), lowered by the cracks that cut the pair)."""
 
     offsets: np.ndarray
     indices: np.ndarray
     weight: np.ndarray
+    raw: np.ndarray
+    _source: np.ndarray | None = None
+
+    def source(self) -> np.ndarray:
+        """(nnz,) int64 the point of each pair."""
+        if self._source is None or len(self._source) != len(self.indices):
+            self._source = np.repeat(np.arange(len(self.offsets) - 1), np.diff(self.offsets))
+        return self._source
 
 
 def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: np.ndarray,
@@ -53,9 +63,13 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
     indices = (np.concatenate(rows) if m else np.empty(0, np.int64)).astype(np.int32)
     weight = np.empty(len(indices))
     _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight)
+    source = np.repeat(np.arange(m), counts)
+    raw = weight_function(np.linalg.norm(points[source] - rest_position[indices], axis=1)
+                          / support_radius[indices])
     single = counts == 1
     weight[offsets[:-1][single]] = 1.0
-    return Embedding(offsets, indices, weight)
+    raw[offsets[:-1][single]] = np.maximum(raw[offsets[:-1][single]], 1e-12)
+    return Embedding(offsets, indices, weight, raw, source)
 
 
 def deform(embedding: Embedding, points: np.ndarray, normals: np.ndarray,
@@ -72,5 +86,7 @@ def deform(embedding: Embedding, points: np.ndarray, normals: np.ndarray,
 def append_embedding(embedding: Embedding, more: Embedding) -> Embedding:
     """The embedding of the points of ``embedding`` followed by those of ``more``."""
     offsets = np.concatenate([embedding.offsets, more.offsets[1:] + embedding.offsets[-1]])
+    source = np.concatenate([embedding.source(), more.source() + len(embedding.offsets) - 1])
     return Embedding(offsets, np.concatenate([embedding.indices, more.indices]),
-                     np.concatenate([embedding.weight, more.weight]))
+                     np.concatenate([embedding.weight, more.weight]),
+                     np.concatenate([embedding.raw, more.raw]), source)

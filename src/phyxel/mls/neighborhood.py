@@ -80,6 +80,16 @@ class Neighborhood:
             self.offsets, self.indices, rest_position, self.transparency_weight, RCOND, mask,
             self.A, self.A_inv, self.d, self.d_sum, self.rank,
         )
+        # A node whose visible neighbours no longer span 3D (a sliver left by cracks) cannot
+        # measure its strain: it goes passive (d = 0: no stress, no stiffness of its own) and
+        # moves with the forces of the nodes that still see it, instead of turning the
+        # lifted directions of A⁻¹ into a stiffness the time step cannot resolve.
+        passive = np.flatnonzero(mask & (self.rank < 3))
+        if len(passive):
+            starts, stops = self.offsets[passive], self.offsets[passive + 1]
+            for a, b in zip(starts, stops, strict=True):
+                self.d[a:b] = 0.0
+            self.d_sum[passive] = 0.0
 
 
 def build_neighborhood(rest_position: np.ndarray, support_radius: np.ndarray,

@@ -9,104 +9,178 @@ given surfaces are tested, and only the nodes whose weights changed get new shap
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.spatial import cKDTree
+from dataclasses import dataclass
 
-from phyxel.fracture.surface import CrackSurface
+import numpy as np
+
+from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.mls import _kernels
 from phyxel.mls.embedding import Embedding
 from phyxel.mls.neighborhood import Neighborhood
-from phyxel.mls.weights import weight
 
-__all__ = ["KAPPA", "cut_neighborhood", "cut_embedding", "nodes_near"]
+__all__ = ["KAPPA", "PairCuts", "cut_pairs", "cut_neighborhood", "cut_embedding",
+           "transparent_weights", "normalise",
+           "visible_from_anchor"]
 
 KAPPA = 1.0
 """Opacity of crack surfaces (Pauly et al. use κ = 1 in all their computations)."""
 
 
-class _Cracks:
-    """The crack surfaces flattened for the kernels, with a triangle search tree."""
+@dataclass
+class PairCuts:
+    """Per pair of a CSR (node pairs or surfel embeddings): the crack that cuts it partly
+    (−1: uncut or cut fully) and the crossing point x_s, so that when the fronts move only
+    d_s is measured again, without new segment tests (Pauly et al. 2005, §3.2: "only a small
+    fraction of the weights need to be updated in every time step")."""
 
-    def __init__(self, surfaces: list[CrackSurface]):
-        self.triangles = np.concatenate([s.triangles for s in surfaces]).reshape(-1, 3, 3)
-        self.crack = np.repeat(np.arange(len(surfaces)),
-                               [len(s.triangles) for s in surfaces]).astype(np.int32)
-        segments = [s.front_segments() for s in surfaces]
-        self.front_segments = np.concatenate(segments).reshape(-1, 2, 3)
-        self.front_offsets = np.zeros(len(surfaces) + 1, np.int64)
-        np.cumsum([len(s) for s in segments], out=self.front_offsets[1:])
-        centroid = self.triangles.mean(axis=1)
-        self.reach = float(np.linalg.norm(self.triangles - centroid[:, None], axis=2).max())
-        self.tree = cKDTree(centroid)
+    crack: np.ndarray
+    point: np.ndarray
 
-    def candidates(self, points: np.ndarray, radius: np.ndarray):
-        """CSR (offsets, indices) of the triangles that may cut a segment of length ≤ radius
-        starting at each point."""
-        found = self.tree.query_ball_point(points, r=radius + self.reach)
-        counts = np.array([len(f) for f in found], np.int64)
-        offsets = np.zeros(len(points) + 1, np.int64)
-        np.cumsum(counts, out=offsets[1:])
-        flat = np.concatenate([np.asarray(f, np.int64) for f in found]) if len(found) else \
-            np.zeros(0, np.int64)
-        return offsets, flat.astype(np.int64), counts > 0
+    @classmethod
+    def empty(cls, count: int) -> PairCuts:
+        return cls(np.full(count, -1, np.int32), np.zeros((count, 3)))
 
-    def weights(self, offsets, indices, P, X, h_pair, reach, base, sources=None):
-        cand_offsets, cand, near = self.candidates(P, reach)
-        if sources is not None:
-            near &= sources
-        out = base.copy()
-        _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
-                                      self.triangles, self.crack, self.front_segments,
-                                      self.front_offsets, KAPPA, near, base, out)
-        return out
+    def extend(self, count: int) -> None:
+        self.crack = np.concatenate([self.crack, np.full(count, -1, np.int32)])
+        self.point = np.concatenate([self.point, np.zeros((count, 3))])
+
+    def partial(self) -> np.ndarray:
+        return np.flatnonzero(self.crack >= 0)
+
+
+def _candidate_csr(cracks: CrackSet, P: np.ndarray, reach: np.ndarray, rows: np.ndarray,
+                   m: int):
+    sub_offsets, sub_cand, has = cracks.candidates(P[rows], reach[rows])
+    counts = np.zeros(m, np.int64)
+    counts[rows] = np.diff(sub_offsets)
+    offsets = np.zeros(m + 1, np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    near = np.zeros(m, bool)
+    near[rows] = has
+    return offsets, sub_cand, near
+
+
+def cut_pairs(cracks: CrackSet, offsets, indices, P, X, h_pair, reach, weights: np.ndarray,
+              cuts: PairCuts | None = None, sources=None) -> None:
+    """Lower ``weights`` (nnz,) in place for the CSR pairs (p, j), p over points P and j over
+    nodes X, whose segments cross the triangles of ``cracks``; only the sources in the (m,)
+    bool mask ``sources`` are tested. ``reach`` (m,) bounds each source's segment length.
+    Partly cut pairs are recorded in ``cuts``."""
+    m = len(offsets) - 1
+    if len(cracks) == 0 or m == 0:
+        return
+    rows = np.arange(m) if sources is None else np.flatnonzero(sources)
+    cand_offsets, cand, near = _candidate_csr(cracks, P, np.broadcast_to(reach, (m,)), rows, m)
+    if cuts is None:
+        cuts = PairCuts.empty(len(indices))
+    _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
+                                  cracks.triangles, cracks.crack, cracks.front_segments,
+                                  cracks.front_offsets, KAPPA, near, weights, cuts.crack,
+                                  cuts.point)
+
+
+def visible_from_anchor(nbr: Neighborhood, offsets: np.ndarray, nodes: np.ndarray,
+                        anchor: np.ndarray) -> np.ndarray:
+    """(nnz,) bool for the candidate pairs (p, j) of a CSR over points: node j is seen from
+    point p as its anchor node (a node next to p, on its side of every crack) sees it. A
+    cheap visibility for points near nodes, with no segment tests."""
+    out = np.zeros(len(nodes), bool)
+    _kernels.visible_through_nodes(offsets, np.asarray(nodes, np.int64),
+                                   np.asarray(anchor, np.int64), nbr.offsets, nbr.indices,
+                                   nbr.transparency_weight, out)
+    return out
+
+
+def transparent_weights(cracks: CrackSet, offsets, indices, P, X, h_pair, reach, base,
+                        sources=None) -> np.ndarray:
+    """The transparency weights (a new array) of CSR pairs from their base weights."""
+    out = np.array(base, float)
+    cut_pairs(cracks, offsets, indices, P, X, h_pair, reach, out, None, sources)
+    return out
+
+
+def _refresh_partial(cuts: PairCuts, cracks: CrackSet, source: np.ndarray, indices, P, X,
+                     h_pair, weights: np.ndarray) -> np.ndarray:
+    """Re-weight the partly cut pairs after the fronts moved; returns the pairs that changed."""
+    pairs = cuts.partial()
+    if len(pairs) == 0:
+        return pairs
+    before = weights[pairs].copy()
+    _kernels.refresh_partial_cuts(pairs, source[pairs], indices, P, X, h_pair,
+                                  cracks.front_segments, cracks.front_offsets, KAPPA, weights,
+                                  cuts.crack, cuts.point)
+    return pairs[weights[pairs] != before]
 
 
 def cut_neighborhood(nbr: Neighborhood, rest_position: np.ndarray, support_radius: np.ndarray,
-                     surfaces: list[CrackSurface], near: np.ndarray | None = None) -> np.ndarray:
-    """Lower the transparency weights of the pairs the surfaces cut and refresh the shape
-    functions of the nodes that changed; only the nodes in ``near`` (n,) bool are revisited
-    when it is given. Returns the (n,) bool mask of the nodes that changed."""
+                     surfaces: list[CrackSurface] | CrackSet, near: np.ndarray | None = None,
+                     cuts: PairCuts | None = None) -> np.ndarray:
+    """Lower the transparency weights of the node pairs the surfaces' triangles cut (only the
+    nodes in ``near`` (n,) bool are tested when it is given), re-weight the pairs ``cuts``
+    records as partly cut, and refresh the shape functions of the nodes that changed.
+    Returns the (n,) bool mask of the nodes that changed."""
     n = len(rest_position)
-    if not surfaces or n == 0:
+    cracks = surfaces if isinstance(surfaces, CrackSet) else CrackSet(surfaces)
+    if n == 0 or (len(cracks) == 0 and cuts is None):
         return np.zeros(n, bool)
-    cracks = _Cracks(surfaces)
+    before = nbr.transparency_weight.copy()
     h_pair = support_radius[nbr.sources()]
-    new = cracks.weights(nbr.offsets, nbr.indices, rest_position, rest_position, h_pair,
-                         support_radius, nbr.transparency_weight, near)
-    changed_pairs = new != nbr.transparency_weight
+    if cuts is not None:
+        _refresh_partial(cuts, cracks, nbr.sources(), nbr.indices, rest_position,
+                         rest_position, h_pair, nbr.transparency_weight)
+    cut_pairs(cracks, nbr.offsets, nbr.indices, rest_position, rest_position, h_pair,
+              support_radius, nbr.transparency_weight, cuts, near)
     changed = np.zeros(n, bool)
-    changed[nbr.sources()[changed_pairs]] = True
-    nbr.transparency_weight[:] = new
-    nbr.refresh(rest_position, changed)
+    changed[nbr.sources()[nbr.transparency_weight != before]] = True
+    if changed.any():
+        nbr.refresh(rest_position, changed)
     return changed
 
 
-def nodes_near(triangles: np.ndarray, rest_position: np.ndarray,
-               support_radius: np.ndarray) -> np.ndarray:
-    """(n,) bool: nodes whose support may reach any of the triangles (m, 3, 3)."""
-    if len(triangles) == 0:
-        return np.zeros(len(rest_position), bool)
-    centroid = triangles.mean(axis=1)
-    reach = float(np.linalg.norm(triangles - centroid[:, None], axis=2).max())
-    distance, _ = cKDTree(centroid).query(
-        rest_position, distance_upper_bound=float(support_radius.max()) + reach)
-    return np.isfinite(distance)
-
-
-def cut_embedding(embedding: Embedding, points: np.ndarray, rest_position: np.ndarray,
-                  support_radius: np.ndarray, surfaces: list[CrackSurface]) -> None:
+def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
+                  support_radius: np.ndarray, surfaces: list[CrackSurface] | CrackSet,
+                  only: np.ndarray | None = None, cuts: PairCuts | None = None) -> np.ndarray:
     """Re-weight the surfel → node embedding so a surfel follows only the nodes it sees
-    (Pauly et al. 2005, Fig. 4), renormalised; a surfel that sees none keeps its nearest."""
-    if not surfaces or len(points) == 0:
-        return
-    cracks = _Cracks(surfaces)
+    (Pauly et al. 2005, Fig. 4): the pairs of the surfels ``only`` (indices; all if None)
+    are tested against the surfaces' triangles, the partly cut pairs in ``cuts`` follow the
+    fronts, and the weights of every touched surfel are renormalised (a surfel that sees no
+    node keeps its weights). ``points`` are the rest points whose visibility counts: an
+    (m, 3) array over all surfels, or a function of surfel indices giving theirs (fracture
+    surfels look from just off their own face). Returns the surfels whose weights changed."""
+    cracks = surfaces if isinstance(surfaces, CrackSet) else CrackSet(surfaces)
+    m = len(embedding.offsets) - 1
+    rows = np.arange(m) if only is None else np.asarray(only, np.int64)
+    source = embedding.source()
+    partial = cuts.partial() if cuts is not None else np.zeros(0, np.int64)
+    listed = np.union1d(rows, source[partial]) if len(partial) else rows
+    P = np.zeros((m, 3))
+    P[listed] = points(listed) if callable(points) else np.asarray(points, float)[listed]
+    raw = embedding.raw
+    before = raw.copy()
     h_pair = support_radius[embedding.indices]
-    sources = np.repeat(np.arange(len(points)), np.diff(embedding.offsets))
-    dist = np.linalg.norm(points[sources] - rest_position[embedding.indices], axis=1)
-    base = weight(dist / h_pair) * (embedding.weight > 0)  # earlier cuts stay cut
-    new = cracks.weights(embedding.offsets, embedding.indices, points, rest_position, h_pair,
-                         np.full(len(points), float(support_radius.max())), base)
-    total = np.bincount(sources, weights=new, minlength=len(points))
+    if cuts is not None:
+        _refresh_partial(cuts, cracks, source, embedding.indices, P, rest_position, h_pair, raw)
+    mask = np.zeros(m, bool)
+    mask[rows] = True
+    cut_pairs(cracks, embedding.offsets, embedding.indices, P, rest_position, h_pair,
+              np.full(m, float(support_radius.max())), raw, cuts, mask)
+    touched = np.unique(source[raw != before])
+    normalise(embedding, touched)
+    return touched
+
+
+def normalise(embedding: Embedding, rows: np.ndarray) -> None:
+    """Weights of the points ``rows`` = their raw weights over their sum (kept where the
+    sum is zero)."""
+    if len(rows) == 0:
+        return
+    starts, stops = embedding.offsets[rows], embedding.offsets[rows + 1]
+    counts = stops - starts
+    local = np.repeat(np.arange(len(rows)), counts)
+    pairs = np.repeat(starts, counts) + (np.arange(counts.sum())
+                                         - np.repeat(np.cumsum(counts) - counts, counts))
+    total = np.bincount(local, weights=embedding.raw[pairs], minlength=len(rows))
     keep = total > 0
-    embedding.weight[:] = np.where(keep[sources], new / np.where(keep, total, 1.0)[sources],
-                                   embedding.weight)
+    embedding.weight[pairs] = np.where(keep[local],
+                                       embedding.raw[pairs] / np.where(keep, total, 1)[local],
+                                       embedding.weight[pairs])

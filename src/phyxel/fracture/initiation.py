@@ -1,0 +1,147 @@
+"""Crack initiation (Pauly et al. 2005, §3.2).
+
+A crack starts where the largest principal stress exceeds the fracture threshold: at a
+simulation node, or at one of a few random surface and interior sample points per step
+whose stress is averaged from the nodes visible to them (the stochastic scheme, so cracks
+can start anywhere, notably on the surface where no node sits). Near existing cracks the
+thresholds are raised (to avoid spurious branching, after Molino et al. 2004): the fronts
+own the growth there. Several cracks may start in one step if they are far apart.
+
+A new crack has three crack nodes on a circle in the plane normal to the principal
+direction, each carrying a surfel pair. Near the surface the circle is turned so one node
+points into the material; the caller splits it at the boundary, which makes it a surface
+crack with its end nodes on the surface (§3.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from phyxel.fracture.front import CrackFront, principal_stress
+from phyxel.fracture.queries import boundary_gradient
+from phyxel.fracture.stress import sample_stress
+from phyxel.fracture.surface import CrackSet
+
+__all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front"]
+
+EXCLUSION = 3.0
+"""No new crack within this many support radii of a crack node or of another new crack."""
+MAX_NEW_PER_STEP = 8
+
+
+@dataclass
+class Site:
+    point: np.ndarray    # (3,) rest position [m]
+    normal: np.ndarray   # (3,) principal direction v: the crack plane's normal
+    stress: float        # λ [Pa]
+    node: int            # the nearest (or most visible) simulation node
+
+
+def _bound(stress: np.ndarray) -> np.ndarray:
+    """(m,) an upper bound of the largest principal stress: the Frobenius norm."""
+    return np.sqrt((stress[:, :3] ** 2).sum(1) + 2 * (stress[:, 3:] ** 2).sum(1))
+
+
+def _over(stress: np.ndarray, threshold: np.ndarray) -> np.ndarray:
+    """Rows whose largest principal stress may exceed the threshold (the cheap bound)."""
+    return np.flatnonzero(_bound(stress) > threshold)
+
+
+def find_sites(world, cracks: CrackSet, rng: np.random.Generator, samples: int) -> list[Site]:
+    """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP)."""
+    nodes = world.nodes
+    S = world.buffers.stress
+    threshold = nodes.threshold
+    points, normals, lams, owners = [], [], [], []
+    rows = _over(S, threshold)
+    if len(rows):
+        lam, v = principal_stress(S[rows])
+        over = lam > threshold[rows]
+        points.append(nodes.rest_position[rows[over]])
+        normals.append(v[over])
+        lams.append(lam[over])
+        owners.append(rows[over])
+    # a sample's stress is a weighted mean of node stresses, and λ_max is convex: samples
+    # can only exceed a threshold somewhere if some node's stress bound does
+    finite = threshold[np.isfinite(threshold)]
+    hot = len(finite) and _bound(S).max(initial=0.0) > finite.min()
+    if samples > 0 and hot:
+        probe = _random_points(world, rng, samples)
+        stress, owner = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
+                                      nodes.support_radius, S, probe)
+        ok = owner >= 0
+        probe, stress, owner = probe[ok], stress[ok], owner[ok]
+        if len(owner):
+            lam, v = principal_stress(stress)
+            over = lam > threshold[owner]
+            points.append(probe[over])
+            normals.append(v[over])
+            lams.append(lam[over])
+            owners.append(owner[over])
+    if not points or sum(len(p) for p in points) == 0:
+        return []
+    points, normals = np.concatenate(points), np.concatenate(normals)
+    lams, owners = np.concatenate(lams), np.concatenate(owners)
+    ratio = lams / threshold[owners]
+    h = nodes.support_radius[owners]
+    keep = np.ones(len(points), bool)
+    crack_nodes = [f.nodes for f in world.fronts]
+    if crack_nodes:
+        distance, _ = cKDTree(np.concatenate(crack_nodes)).query(points)
+        keep &= distance > EXCLUSION * h
+    sites: list[Site] = []
+    for i in np.argsort(-ratio):
+        if not keep[i]:
+            continue
+        sites.append(Site(points[i], normals[i], float(lams[i]), int(owners[i])))
+        if len(sites) == MAX_NEW_PER_STEP:
+            break
+        keep &= np.linalg.norm(points - points[i], axis=1) > EXCLUSION * np.maximum(h, h[i])
+    return sites
+
+
+def _random_points(world, rng: np.random.Generator, count: int) -> np.ndarray:
+    """Half on the boundary (random boundary surfels), half inside (random nodes jittered
+    within their cell), of bodies that can fracture."""
+    nodes, surfels = world.nodes, world.surfels
+    breakable = np.isfinite(nodes.threshold)
+    body_ok = np.zeros(len(world.model.bodies), bool)
+    body_ok[np.unique(nodes.body[breakable])] = True
+    boundary = np.flatnonzero((surfels.kind[: world.boundary_surfels] == 0)
+                              & body_ok[surfels.body[: world.boundary_surfels]])
+    interior = np.flatnonzero(breakable)
+    out = []
+    if len(boundary):
+        pick = rng.choice(boundary, size=count - count // 2)
+        out.append(surfels.rest_position[pick])
+    if len(interior):
+        pick = rng.choice(interior, size=count // 2)
+        jitter = (rng.random((len(pick), 3)) - 0.5) * nodes.spacing[pick, None]
+        out.append(nodes.rest_position[pick] + jitter)
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def new_front(site: Site, crack: int, radius: float, geometry, count: int = 3) -> CrackFront:
+    """The crack nodes of a new crack at ``site`` (three, §3.2, unless ``count`` says more):
+    a circle of ``radius`` [m] in the plane normal to the principal direction; within
+    ``radius`` of the boundary, one node points straight into the material."""
+    n = site.normal / np.linalg.norm(site.normal)
+    depth = -float(geometry.signed_distance(site.point[None])[0])
+    a = None
+    if depth < radius:
+        inward = -boundary_gradient(geometry, site.point[None], 1e-3 * radius)[0]
+        inward -= np.dot(inward, n) * n
+        if np.linalg.norm(inward) > 1e-6:
+            a = inward / np.linalg.norm(inward)
+    if a is None:
+        a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    angles = 2 * np.pi * np.arange(count) / count
+    ring = site.point + radius * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * b)
+    front = CrackFront(ring, closed=True, crack=crack)
+    front.travel[:] = np.inf  # every node emits its surfel pair at once
+    return front

@@ -1,0 +1,172 @@
+"""Propagation of crack fronts by one time step (Pauly et al. 2005, §3.2, Fig. 3).
+
+Each crack node c_i moves by Δt d̄_i, d_i = α λ_i (v_i × t_i), with λ_i, v_i the largest
+principal stress and its direction at c_i (averaged over the nodes visible from it), blended
+with the previous direction by the history factor γ (§5). The step is capped to a fraction
+of the local node spacing (DESIGN.md) so visibility updates stay local. A node whose stress
+is below the threshold does not move (crack arrest) until the stress rises again.
+
+After the move every node is classified against the surfaces it may reach: past the
+boundary (and, when a front crosses it, within the snapping distance d of it), or across
+another crack's surface. Those nodes
+are where the front splits (§3.3); their surface points are where the end nodes go. End
+nodes attached to another crack are projected back onto it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from phyxel.fracture.front import CrackFront, principal_stress, propagation_vectors
+from phyxel.fracture.queries import crack_crossings, project_to_boundary, project_to_crack
+from phyxel.fracture.surface import CrackSet
+
+__all__ = ["STEP_CAP", "Move", "propagate", "classify"]
+
+STEP_CAP = 0.25
+"""Largest front advance per step, as a fraction of the local node spacing (DESIGN.md)."""
+HYSTERESIS = 0.25
+"""A node has crossed the boundary once it is this many snapping distances outside: a node
+on the surface (where two end nodes just merged) does not split the front again."""
+
+
+@dataclass
+class Move:
+    """One front's step: old and new node positions (k, 3), and for every new node whether
+    it left the material (``outside``), the surface point it goes to if it becomes an end
+    node (``surface_point``) and what that surface is (``attach``: −1 boundary, c crack)."""
+
+    front: CrackFront
+    old: np.ndarray
+    new: np.ndarray
+    outside: np.ndarray
+    surface_point: np.ndarray
+    attach: np.ndarray
+
+
+def smooth_along(values: np.ndarray, closed: bool, passes: int) -> np.ndarray:
+    """``passes`` rounds of (¼, ½, ¼) averaging along the front (one-sided at open ends):
+    a Gaussian of variance passes/2 node spacings²."""
+    v = np.array(values, float)
+    for _ in range(passes):
+        if closed:
+            before, after = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
+        else:
+            before = np.concatenate([v[:1], v[:-1]])
+            after = np.concatenate([v[1:], v[-1:]])
+        v = 0.25 * before + 0.5 * v + 0.25 * after
+    return v
+
+
+def propagate(front: CrackFront, stress: np.ndarray, threshold: np.ndarray, dt: float,
+              speed_factor: float, history: float, spacing: np.ndarray,
+              smoothing: float) -> np.ndarray:
+    """Move the front's nodes by one step Δt [s]; returns the old positions (k, 3).
+
+    stress : (k, 6) at the crack nodes [Pa]; threshold : (k,) the local fracture threshold
+    [Pa]; speed_factor : α [m/(Pa·s)]; history : γ; spacing : (k,) local node spacing [m];
+    smoothing : length [m] over which λ and the direction v × t are averaged along the
+    front. The stress field is resolved at the node spacing only, while the front is
+    sampled at the finer surfel spacing: averaging over a node spacing keeps the sampling
+    noise of the stress from wrinkling the front.
+    """
+    old = front.nodes.copy()
+    if front.count < 2:
+        front.active = np.zeros(front.count, bool)
+        return old
+    lam, v = principal_stress(stress)
+    gaps = np.linalg.norm(np.diff(front.nodes, axis=0), axis=1)
+    passes = int(np.ceil(2.0 * (smoothing / max(float(np.mean(gaps)), 1e-300)) ** 2))
+    passes = min(passes, 4 * front.count)
+    has_history = np.linalg.norm(front.direction, axis=1) > 0
+    radial = front.nodes - front.nodes.mean(axis=0)
+    away = np.where(has_history[:, None], front.direction, radial)
+    unit = propagation_vectors(front.nodes, front.closed, np.ones(front.count), v, away, 1.0,
+                               0.0, np.zeros_like(front.direction))
+    lam = smooth_along(lam, front.closed, passes)
+    unit = smooth_along(unit, front.closed, passes)
+    norm = np.linalg.norm(unit, axis=1, keepdims=True)
+    unit = np.divide(unit, norm, out=np.zeros_like(unit), where=norm > 0)
+    front.active = lam >= threshold
+    if not front.active.any():
+        return old
+    d = propagation_vectors(front.nodes, front.closed, lam, unit, unit, speed_factor,
+                            history, front.direction, tangential=False)
+    step = d * dt
+    length = np.linalg.norm(step, axis=1)
+    step *= np.minimum(1.0, STEP_CAP * spacing / np.maximum(length, 1e-300))[:, None]
+    step[~front.active] = 0.0
+    moved = np.linalg.norm(step, axis=1)
+    front.nodes = front.nodes + step
+    front.direction = np.where((front.active & (moved > 0))[:, None], d, front.direction)
+    front.travel = front.travel + moved
+    return old
+
+
+def classify(fronts: list[CrackFront], olds: list[np.ndarray], geometry_of, cracks: CrackSet,
+             snap: np.ndarray, gradient_step: float) -> list[Move]:
+    """Classify the moved nodes of all fronts at once (see the module docstring).
+
+    geometry_of(front) gives the body geometry of the front's crack; snap : (f,) snapping
+    distance d per front [m] (the average local surfel radius, §3.3)."""
+    if not fronts:
+        return []
+    sizes = [f.count for f in fronts]
+    new = np.concatenate([f.nodes for f in fronts])
+    old = np.concatenate(olds)
+    own = np.repeat([f.crack for f in fronts], sizes)
+    d = np.repeat(snap, sizes)
+    t, hit, point = crack_crossings(cracks, old, new, own)
+    crossed = np.isfinite(t)
+    outside = crossed.copy()
+    attach = np.where(crossed, hit, -1)
+    surface_point = np.where(crossed[:, None], point, new)
+    # end nodes attached to another crack ride on its surface
+    end_rows, end_crack = [], []
+    boundary_end = np.zeros(len(new), bool)
+    start = 0
+    for f, k in zip(fronts, sizes, strict=True):
+        if not f.closed:
+            for row, c in ((start, f.ends[0]), (start + k - 1, f.ends[1])):
+                if c >= 0 and not crossed[row]:
+                    end_rows.append(row)
+                    end_crack.append(c)
+                elif c < 0:
+                    boundary_end[row] = True
+        start += k
+    if end_rows:
+        rows = np.asarray(end_rows)
+        projected, distance = project_to_crack(cracks, new[rows], np.asarray(end_crack),
+                                               float(2 * d[rows].max()))
+        on = distance <= 2 * d[rows]
+        outside[rows[on]] = True
+        attach[rows[on]] = np.asarray(end_crack)[on]
+        surface_point[rows[on]] = projected[on]
+    # the boundary, with snapping (§3.3): when a front crosses the surface, its nodes within
+    # d of the surface are projected onto it too; end nodes always ride on it
+    start = 0
+    for f, k in zip(fronts, sizes, strict=True):
+        rows = np.arange(start, start + k)
+        start += k
+        rows = rows[~crossed[rows]]
+        if len(rows) == 0:
+            continue
+        geometry = geometry_of(f)
+        phi = geometry.signed_distance(new[rows])
+        crossing = (phi > HYSTERESIS * d[rows]) & ~boundary_end[rows]
+        near = crossing | boundary_end[rows]
+        if crossing.any():
+            near |= phi > -d[rows]
+        if near.any():
+            r = rows[near]
+            outside[r] = True
+            attach[r] = -1
+            surface_point[r] = project_to_boundary(geometry, new[r], gradient_step)
+    moves, start = [], 0
+    for f, k, o in zip(fronts, sizes, olds, strict=True):
+        rows = slice(start, start + k)
+        start += k
+        moves.append(Move(f, o, new[rows], outside[rows], surface_point[rows], attach[rows]))
+    return moves

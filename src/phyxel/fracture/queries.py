@@ -1,0 +1,87 @@
+"""Rest-space geometric queries of the fracture stage (DESIGN.md "Boundary queries").
+
+The original boundary is static in rest space: its signed distance gives the inside test of
+crack nodes, the projection of end nodes back onto the surface they started on (Pauly et
+al. 2005, §3.2; we project along the distance gradient instead of Alexa and Adamson's MLS
+projection, since the exact distance is available), and the crossing point of a front edge
+with the surface (§3.3). Other cracks' swept triangles answer the same queries exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel.fracture import _kernels
+from phyxel.fracture.surface import CrackSet
+
+__all__ = ["boundary_gradient", "project_to_boundary", "boundary_crossing",
+           "crack_crossings", "project_to_crack"]
+
+
+def boundary_gradient(geometry, points: np.ndarray, step: float) -> np.ndarray:
+    """(m, 3) unit gradient of the body's signed distance (the outward normal near the
+    surface) by central differences of width ``step`` [m]."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    grad = np.empty_like(points)
+    for axis in range(3):
+        offset = np.zeros(3)
+        offset[axis] = step
+        grad[:, axis] = (geometry.signed_distance(points + offset)
+                         - geometry.signed_distance(points - offset))
+    norm = np.linalg.norm(grad, axis=1, keepdims=True)
+    return np.divide(grad, norm, out=np.zeros_like(grad), where=norm > 0)
+
+
+def project_to_boundary(geometry, points: np.ndarray, step: float,
+                        iterations: int = 4) -> np.ndarray:
+    """Closest points on the body surface: x ← x − φ(x) ∇φ(x), a few Newton steps."""
+    x = np.array(points, float).reshape(-1, 3)
+    for _ in range(iterations):
+        phi = geometry.signed_distance(x)
+        if np.all(np.abs(phi) < 1e-9 * step):
+            break
+        x -= phi[:, None] * boundary_gradient(geometry, x, step)
+    return x
+
+
+def boundary_crossing(geometry, inside: np.ndarray, outside: np.ndarray,
+                      iterations: int = 40) -> np.ndarray:
+    """(m, 3) surface points between inside (φ < 0) and outside points, by bisection."""
+    a = np.array(inside, float).reshape(-1, 3)
+    b = np.array(outside, float).reshape(-1, 3)
+    for _ in range(iterations):
+        mid = 0.5 * (a + b)
+        into = geometry.signed_distance(mid) < 0.0
+        a[into], b[~into] = mid[into], mid[~into]
+    return 0.5 * (a + b)
+
+
+def crack_crossings(cracks: CrackSet, start: np.ndarray, end: np.ndarray,
+                    own_crack: np.ndarray):
+    """First crossing of each rest segment start→end with a crack other than its own.
+
+    Returns t (m,) in [0, 1] or inf, the crack hit (m,) int (−1 none) and the point (m, 3).
+    """
+    m = len(start)
+    t, hit, point = np.full(m, np.inf), np.full(m, -1, np.int64), np.array(end, float)
+    if len(cracks) == 0 or m == 0:
+        return t, hit, point
+    length = np.linalg.norm(end - start, axis=1)
+    offsets, cand, _ = cracks.candidates(start, length)
+    _kernels.first_crossings(start, end, offsets, cand, cracks.triangles, cracks.crack,
+                             np.asarray(own_crack, np.int64), t, hit, point)
+    return t, hit, point
+
+
+def project_to_crack(cracks: CrackSet, points: np.ndarray, crack: np.ndarray,
+                     radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points (m, 3) on crack[s]'s triangles within ``radius`` [m] of points[s], and
+    their distance (inf, the point unchanged, where that crack has no triangle in reach)."""
+    m = len(points)
+    out, distance = np.array(points, float), np.full(m, np.inf)
+    if len(cracks) == 0 or m == 0:
+        return out, distance
+    offsets, cand, _ = cracks.candidates(points, radius)
+    _kernels.closest_on_triangles(points, offsets, cand, cracks.triangles, cracks.crack,
+                                  np.asarray(crack, np.int64), out, distance)
+    return out, distance

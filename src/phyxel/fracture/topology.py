@@ -1,0 +1,127 @@
+"""Topology control of crack fronts (Pauly et al. 2005, §3.3, Fig. 5): splitting where a front
+leaves the material, termination of fronts that contracted to a point, merging of end nodes
+that meet, all with snapping at the distance d (the average local surfel radius).
+
+Pure functions on fronts; the caller owns the cracks' surfaces and sheets.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from phyxel.fracture.front import CrackFront, split_at_surface
+from phyxel.fracture.propagation import Move
+
+__all__ = ["split", "contracted", "merge_ends"]
+
+log = logging.getLogger(__name__)
+
+
+def split(move: Move) -> list[CrackFront]:
+    """The pieces of a moved front: runs of inside nodes, each ended by the surface points
+    of its outside neighbours; the end nodes of open fronts always lie on a surface, so an
+    open front's own ends are re-derived every step (projected back onto their surface)."""
+    front = move.front
+    front.nodes = move.new.copy()
+    inside = ~move.outside
+    if not front.closed and front.count >= 2:
+        # the first and last node are end nodes: they ride on their surface, whichever it is
+        for row in (0, front.count - 1):
+            if inside[row]:
+                inside[row] = False
+                move.surface_point[row] = move.new[row]
+                move.attach[row] = front.ends[0 if row == 0 else 1]
+
+    def crossing(i, o):
+        return move.surface_point[o], int(move.attach[o])
+
+    return split_at_surface(front, inside, crossing)
+
+
+def contracted(front: CrackFront, snap: float) -> bool:
+    """Termination (§3.3): the front has contracted to a point, all its nodes within d of
+    each other (or it has fewer than two nodes)."""
+    if front.count < 2:
+        return True
+    extent = front.nodes.max(axis=0) - front.nodes.min(axis=0)
+    return float(np.linalg.norm(extent)) <= snap
+
+
+def _approaching(a: CrackFront, a_end: int, b: CrackFront, b_end: int) -> bool:
+    """End nodes that move towards each other merge; ends that just split apart from one
+    surface point move away from each other, and arrested ones stay apart."""
+    ia = 0 if a_end == 0 else a.count - 1
+    ib = 0 if b_end == 0 else b.count - 1
+    va = a.direction[ia] if a.active[ia] else np.zeros(3)
+    vb = b.direction[ib] if b.active[ib] else np.zeros(3)
+    return float(np.dot(vb - va, b.nodes[ib] - a.nodes[ia])) < 0.0
+
+
+def _oriented(front: CrackFront, end: int, first: bool) -> CrackFront:
+    """The front reversed if needed so that its end ``end`` (0 or 1) comes first (or last)."""
+    wants_reverse = (end == 0) != first  # first: the end must be at index 0
+    if not wants_reverse:
+        return front
+    return CrackFront(front.nodes[::-1].copy(), front.closed, front.crack,
+                      front.direction[::-1].copy(), front.active[::-1].copy(),
+                      front.travel[::-1].copy(), front.ends[::-1].copy())
+
+
+def merge_ends(fronts: list[CrackFront], snap: float,
+               relabel) -> tuple[list[CrackFront], int]:
+    """Merging (§3.3, Fig. 5b): two end nodes within d that approach each other are joined at
+    their average position; two fronts become one, or one front closes into a loop.
+    ``relabel(keep, drop)`` is told when fronts of two different cracks join (the caller
+    merges their surfaces). Returns the fronts and the number of merges."""
+    merges = 0
+    changed = True
+    while changed:
+        changed = False
+        ends = [(f, e) for f in fronts if not f.closed and f.count >= 2 for e in (0, 1)]
+        for p in range(len(ends)):
+            fa, ea = ends[p]
+            for q in range(p + 1, len(ends)):
+                fb, eb = ends[q]
+                ia = 0 if ea == 0 else fa.count - 1
+                ib = 0 if eb == 0 else fb.count - 1
+                if np.linalg.norm(fa.nodes[ia] - fb.nodes[ib]) > snap:
+                    continue
+                if fa is fb and fa.count < 4:
+                    continue
+                if not _approaching(fa, ea, fb, eb):
+                    continue
+                meet = 0.5 * (fa.nodes[ia] + fb.nodes[ib])
+                log.debug("merge: crack %d end %d with crack %d end %d at %s (%s)", fa.crack, ea,
+                          fb.crack, eb, np.round(meet, 4), "loop" if fa is fb else "join")
+                if fa is fb:
+                    fa.nodes[0] = meet
+                    fa.nodes = fa.nodes[:-1]
+                    fa.direction, fa.active = fa.direction[:-1], fa.active[:-1]
+                    fa.travel = fa.travel[:-1]
+                    fa.closed = True
+                    fa.ends = np.full(2, -1, np.int64)
+                    merged = fa
+                else:
+                    if fa.crack != fb.crack:
+                        relabel(fa.crack, fb.crack)
+                        fb.crack = fa.crack
+                    head = _oriented(fa, ea, first=False)  # the meeting end last
+                    tail = _oriented(fb, eb, first=True)   # the meeting end first
+                    merged = CrackFront(
+                        np.concatenate([head.nodes[:-1], meet[None], tail.nodes[1:]]),
+                        False, fa.crack,
+                        np.concatenate([head.direction[:-1],
+                                        0.5 * (head.direction[-1:] + tail.direction[:1]),
+                                        tail.direction[1:]]),
+                        np.concatenate([head.active[:-1], [True], tail.active[1:]]),
+                        np.concatenate([head.travel[:-1], [np.inf], tail.travel[1:]]),
+                        [head.ends[0], tail.ends[1]])
+                    fronts = [f for f in fronts if f is not fa and f is not fb] + [merged]
+                merges += 1
+                changed = True
+                break
+            if changed:
+                break
+    return fronts, merges
