@@ -31,7 +31,7 @@ from phyxel.mechanics.forces import (
     displacement_gradients,
     node_stabilization,
 )
-from phyxel.mls.embedding import deform
+from phyxel.mls.embedding import deform, point_gradient
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 
 __all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
@@ -79,6 +79,17 @@ class SurfelView:
         gradient = displacement_gradients(w.nodes, w.neighborhood)
         return deform(w.embedding, w.surfels.rest_position, w.surfels.rest_normal,
                       w.nodes.rest_position, w.nodes.displacement, gradient)
+
+    def deformation_gradient(self) -> np.ndarray:
+        """(k, 3, 3) float64 deformation gradient F at the surfels (the field that moves them):
+        a rest tangent t maps to F t in world space (the splats' elliptical axes)."""
+        w = self._world
+        return point_gradient(w.embedding, displacement_gradients(w.nodes, w.neighborhood))
+
+    @property
+    def rest_normal(self) -> np.ndarray:
+        """(k, 3) float64 rest unit normals."""
+        return self._world.surfels.rest_normal
 
     def position(self) -> np.ndarray:
         """(k, 3) float64 world positions [m]."""

@@ -299,3 +299,20 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
                     if value < best:
                         best = value
             out_weight[k] = best
+
+
+@njit_parallel
+def point_gradients(offsets, indices, w, G, out_F):
+    """Deformation gradient at embedded points, F(P) = I + Σ_j w_j G_j, the same field that
+    moves them in :func:`deform_points` (Müller et al. 2004, §5); out_F (m, 3, 3)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        for a in range(3):
+            for b in range(3):
+                out_F[p, a, b] = 1.0 if a == b else 0.0
+        for k in range(offsets[p], offsets[p + 1]):
+            j = indices[k]
+            wk = w[k]
+            for a in range(3):
+                for b in range(3):
+                    out_F[p, a, b] += wk * G[j, a, b]

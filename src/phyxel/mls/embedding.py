@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Embedding", "build_embedding", "deform", "append_embedding"]
+__all__ = ["Embedding", "build_embedding", "deform", "append_embedding", "point_gradient"]
 
 
 @dataclass
@@ -74,3 +74,13 @@ def append_embedding(embedding: Embedding, more: Embedding) -> Embedding:
     offsets = np.concatenate([embedding.offsets, more.offsets[1:] + embedding.offsets[-1]])
     return Embedding(offsets, np.concatenate([embedding.indices, more.indices]),
                      np.concatenate([embedding.weight, more.weight]))
+
+
+def point_gradient(embedding: Embedding, gradient: np.ndarray) -> np.ndarray:
+    """(m, 3, 3) float64 deformation gradient F = I + Σ_j w_j G_j at the embedded points,
+    from the node gradients ``gradient`` (n, 3, 3) ∂u/∂X; it carries tangent vectors and
+    rest-space planes of a point to world space."""
+    out = np.empty((len(embedding.offsets) - 1, 3, 3))
+    _kernels.point_gradients(embedding.offsets, embedding.indices, embedding.weight, gradient,
+                             out)
+    return out

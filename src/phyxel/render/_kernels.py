@@ -1,0 +1,607 @@
+"""numba kernels of the splat renderer: crease reach, splat setup, tile binning, two-pass
+visibility splatting, deferred Phong shading with shadow maps and bump noise, downsampling.
+
+Arrays and scalars in, ``out=`` arrays written; launchers live in :mod:`phyxel.render.splat`
+and :mod:`phyxel.render.creases`.
+
+Conventions. A *view* is a camera frame ``basis`` (3, 3) whose rows are right, up, forward
+(camera space: x right, y up, z forward) at ``origin`` (3,), with ``pixel`` the size of a
+pixel at unit depth (perspective, ``perspective = 1``) or in metres (orthographic, 0). Pixel
+(px, py), row py counted from the top, looks along the ray
+
+    x_img = (px + ½ − W/2)·pixel,  y_img = (H/2 − py − ½)·pixel
+    origin (1 − P)(x_img, y_img, 0),  direction (P x_img, P y_img, 1)
+
+so the ray parameter t of a hit is its camera-space depth z.
+
+A splat is the ellipse ``{c + a U + b V : a² + b² ≤ 1}`` in the plane through c with normal n,
+clipped by up to two crease lines ``α a + β b ≤ γ``. Per pixel the ray is intersected with the
+splat's plane exactly (ray-cast splats, as Botsch et al. 2005 "High-quality surface splatting
+on today's GPUs" do per fragment), so perspective never distorts the ellipse.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from phyxel._jit import njit, njit_parallel, prange
+
+# columns of the per-splat setup table
+S_C = 0        # centre, camera space (3)
+S_N = 3        # normal, camera space (3)
+S_UD = 6       # dual axis: a = (p − c)·U* (3)
+S_VD = 9       # dual axis: b = (p − c)·V* (3)
+S_LINES = 12   # two crease lines (α, β, γ) (6)
+S_EPS = 18     # depth tolerance of the blending pass [m]
+S_COLS = 19
+
+_MAX_POLYGON = 48
+
+
+# ---------------------------------------------------------------------------------------------
+# creases
+
+
+@njit
+def _clip_polygon(px, py, count, nx, ny, c, qx, qy):
+    """Sutherland–Hodgman: the convex polygon (px, py)[:count] cut to nx x + ny y ≤ c, into
+    (qx, qy); returns the new vertex count."""
+    out = 0
+    if count == 0:
+        return 0
+    sx = px[count - 1]
+    sy = py[count - 1]
+    s_in = nx * sx + ny * sy <= c
+    for v in range(count):
+        ex = px[v]
+        ey = py[v]
+        e_in = nx * ex + ny * ey <= c
+        if e_in != s_in:
+            ds = nx * sx + ny * sy - c
+            de = nx * ex + ny * ey - c
+            f = ds / (ds - de)
+            if out < _MAX_POLYGON:
+                qx[out] = sx + f * (ex - sx)
+                qy[out] = sy + f * (ey - sy)
+                out += 1
+        if e_in and out < _MAX_POLYGON:
+            qx[out] = ex
+            qy[out] = ey
+            out += 1
+        sx = ex
+        sy = ey
+        s_in = e_in
+    return out
+
+
+@njit_parallel
+def crease_reach(surfels, neighbors, P, e1, e2, r, sheet, lines, half_size, out_reach):
+    """Reach [m] of the Voronoi cell of each surfel i = surfels[m] among the surfels of its own
+    sheet, on its tangent plane, cut by its crease lines (creases module docstring).
+
+    In disc units (x = P_i + r_i (a e1 + b e2)) the cell starts as the square
+    [−half_size, half_size]², is cut by the bisector of every same-sheet neighbour j,
+    q·x ≤ |q|²/2 with q the projected offset (P_j − P_i)/r_i, and by each line of ``lines[i]``;
+    the reach is r_i × its farthest vertex.
+
+    surfels : (m,) int64; neighbors : (m, q) int64, nearest other surfels of surfels[m]
+    P, e1, e2 : (k, 3) float64; r : (k,) float64; sheet : (k,) int32; lines : (k, 2, 3)
+    out_reach : (m,) float64
+    """
+    for m in prange(surfels.shape[0]):
+        i = surfels[m]
+        px = np.empty(_MAX_POLYGON)
+        py = np.empty(_MAX_POLYGON)
+        qx = np.empty(_MAX_POLYGON)
+        qy = np.empty(_MAX_POLYGON)
+        h = half_size
+        px[0] = -h
+        py[0] = -h
+        px[1] = h
+        py[1] = -h
+        px[2] = h
+        py[2] = h
+        px[3] = -h
+        py[3] = h
+        count = 4
+        for l in range(lines.shape[1]):
+            a = lines[i, l, 0]
+            b = lines[i, l, 1]
+            if a != 0.0 or b != 0.0:
+                count = _clip_polygon(px, py, count, a, b, lines[i, l, 2], qx, qy)
+                px, qx = qx, px
+                py, qy = qy, py
+        for n in range(neighbors.shape[1]):
+            j = neighbors[m, n]
+            if j < 0 or sheet[j] != sheet[i]:
+                continue
+            d0 = (P[j, 0] - P[i, 0]) / r[i]
+            d1 = (P[j, 1] - P[i, 1]) / r[i]
+            d2 = (P[j, 2] - P[i, 2]) / r[i]
+            ox = d0 * e1[i, 0] + d1 * e1[i, 1] + d2 * e1[i, 2]
+            oy = d0 * e2[i, 0] + d1 * e2[i, 1] + d2 * e2[i, 2]
+            count = _clip_polygon(px, py, count, ox, oy, 0.5 * (ox * ox + oy * oy), qx, qy)
+            px, qx = qx, px
+            py, qy = qy, py
+        far = 0.0
+        for v in range(count):
+            far = max(far, px[v] * px[v] + py[v] * py[v])
+        out_reach[m] = r[i] * math.sqrt(far)
+
+
+# ---------------------------------------------------------------------------------------------
+# splat setup and binning
+
+
+@njit_parallel
+def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, height, near,
+                 depth_tolerance, cull, out_s, out_box):
+    """Camera-space splat table and pixel bounding boxes.
+
+    x, n, U, V : (k, 3) float64 world centres, normals, axes; lines : (k, 2, 3) float64
+    basis (3, 3), origin (3,): the view; pixel: see module docstring; perspective: 1 or 0
+    near : splats reaching closer than this depth are dropped [m]
+    depth_tolerance : blending tolerance as a fraction of the splat's larger axis
+    cull : 1 keeps splats facing the view, −1 those facing away, 0 all
+    out_s : (k, S_COLS) float64; out_box : (k, 4) int64 px0, px1, py0, py1 (px0 > px1: none)
+    """
+    k = x.shape[0]
+    for i in prange(k):
+        out_box[i, 0] = 1
+        out_box[i, 1] = 0
+        out_box[i, 2] = 1
+        out_box[i, 3] = 0
+        c = np.empty(3)
+        nn = np.empty(3)
+        u = np.empty(3)
+        v = np.empty(3)
+        for r in range(3):
+            c[r] = (basis[r, 0] * (x[i, 0] - origin[0]) + basis[r, 1] * (x[i, 1] - origin[1])
+                    + basis[r, 2] * (x[i, 2] - origin[2]))
+            nn[r] = basis[r, 0] * n[i, 0] + basis[r, 1] * n[i, 1] + basis[r, 2] * n[i, 2]
+            u[r] = basis[r, 0] * U[i, 0] + basis[r, 1] * U[i, 1] + basis[r, 2] * U[i, 2]
+            v[r] = basis[r, 0] * V[i, 0] + basis[r, 1] * V[i, 1] + basis[r, 2] * V[i, 2]
+        # facing: the view direction towards the splat against its normal
+        if perspective:
+            facing = nn[0] * c[0] + nn[1] * c[1] + nn[2] * c[2]
+        else:
+            facing = nn[2]
+        if (cull > 0 and facing >= 0.0) or (cull < 0 and facing <= 0.0):
+            continue
+        uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+        vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        uv = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+        det = uu * vv - uv * uv
+        if not det > 1e-30 * uu * vv:
+            continue
+        ex = math.sqrt(u[0] * u[0] + v[0] * v[0])
+        ey = math.sqrt(u[1] * u[1] + v[1] * v[1])
+        ez = math.sqrt(u[2] * u[2] + v[2] * v[2])
+        zlo = c[2] - ez
+        zhi = c[2] + ez
+        xlo = c[0] - ex
+        xhi = c[0] + ex
+        ylo = c[1] - ey
+        yhi = c[1] + ey
+        if perspective:
+            if zlo < near:
+                continue
+            xmin = xlo / zhi if xlo >= 0.0 else xlo / zlo
+            xmax = xhi / zlo if xhi >= 0.0 else xhi / zhi
+            ymin = ylo / zhi if ylo >= 0.0 else ylo / zlo
+            ymax = yhi / zlo if yhi >= 0.0 else yhi / zhi
+        else:
+            xmin = xlo
+            xmax = xhi
+            ymin = ylo
+            ymax = yhi
+        px0 = max(0, int(math.ceil(xmin / pixel + 0.5 * width - 0.5)))
+        px1 = min(width - 1, int(math.floor(xmax / pixel + 0.5 * width - 0.5)))
+        py0 = max(0, int(math.ceil(0.5 * height - 0.5 - ymax / pixel)))
+        py1 = min(height - 1, int(math.floor(0.5 * height - 0.5 - ymin / pixel)))
+        if px0 > px1 or py0 > py1:
+            continue
+        for r in range(3):
+            out_s[i, S_C + r] = c[r]
+            out_s[i, S_N + r] = nn[r]
+            out_s[i, S_UD + r] = (vv * u[r] - uv * v[r]) / det
+            out_s[i, S_VD + r] = (uu * v[r] - uv * u[r]) / det
+        for l in range(2):
+            for r in range(3):
+                out_s[i, S_LINES + 3 * l + r] = lines[i, l, r]
+        out_s[i, S_EPS] = depth_tolerance * math.sqrt(max(uu, vv))
+        out_box[i, 0] = px0
+        out_box[i, 1] = px1
+        out_box[i, 2] = py0
+        out_box[i, 3] = py1
+
+
+@njit
+def count_tiles(box, tile, tiles_x, out_count):
+    """out_count[t] = number of splats whose box touches tile t (tiles of tile × tile px)."""
+    out_count[:] = 0
+    for i in range(box.shape[0]):
+        if box[i, 0] > box[i, 1]:
+            continue
+        for ty in range(box[i, 2] // tile, box[i, 3] // tile + 1):
+            for tx in range(box[i, 0] // tile, box[i, 1] // tile + 1):
+                out_count[ty * tiles_x + tx] += 1
+
+
+@njit
+def fill_tiles(box, tile, tiles_x, offsets, out_items):
+    """CSR lists of splat indices per tile, in increasing splat order (so results do not
+    depend on threads)."""
+    cursor = offsets[:-1].copy()
+    for i in range(box.shape[0]):
+        if box[i, 0] > box[i, 1]:
+            continue
+        for ty in range(box[i, 2] // tile, box[i, 3] // tile + 1):
+            for tx in range(box[i, 0] // tile, box[i, 1] // tile + 1):
+                t = ty * tiles_x + tx
+                out_items[cursor[t]] = i
+                cursor[t] += 1
+
+
+# ---------------------------------------------------------------------------------------------
+# splatting
+
+
+@njit
+def _hit(S, i, ox, oy, dx, dy, out):
+    """Ray (ox, oy, 0) + t (dx, dy, 1) against splat i: writes (t, a, b) and returns True if
+    the ray meets the clipped ellipse in front of the origin."""
+    nx = S[i, S_N]
+    ny = S[i, S_N + 1]
+    nz = S[i, S_N + 2]
+    denom = nx * dx + ny * dy + nz
+    if denom == 0.0:
+        return False
+    cx = S[i, S_C]
+    cy = S[i, S_C + 1]
+    cz = S[i, S_C + 2]
+    t = (nx * (cx - ox) + ny * (cy - oy) + nz * cz) / denom
+    if t <= 0.0:
+        return False
+    rx = ox + t * dx - cx
+    ry = oy + t * dy - cy
+    rz = t - cz
+    a = rx * S[i, S_UD] + ry * S[i, S_UD + 1] + rz * S[i, S_UD + 2]
+    b = rx * S[i, S_VD] + ry * S[i, S_VD + 1] + rz * S[i, S_VD + 2]
+    if a * a + b * b > 1.0:
+        return False
+    if S[i, S_LINES] * a + S[i, S_LINES + 1] * b > S[i, S_LINES + 2]:
+        return False
+    if S[i, S_LINES + 3] * a + S[i, S_LINES + 4] * b > S[i, S_LINES + 5]:
+        return False
+    out[0] = t
+    out[1] = a
+    out[2] = b
+    return True
+
+
+@njit_parallel
+def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, perspective,
+                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, out_depth,
+                out_accum):
+    """Two-pass visibility splatting per tile (Pfister et al. 2000; Zwicker et al. 2001).
+
+    Pass 1 keeps the nearest hit depth z_min of each pixel. Pass 2 accumulates, over the
+    splats hit within z_min + ε_i, the weight w = exp(−2 (a² + b²)) and w × (world normal,
+    albedo, fracture flag, rest-space point R + a R_u + b R_v); the shading pass divides by
+    Σw (weight normalisation), so overlapping splats blend into a continuous surface.
+
+    out_depth : (H, W) float64, z_min (inf where nothing); out_accum : (H, W, 11) float64
+    [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)] (not written if depth_only)
+    """
+    tile_count = offsets.shape[0] - 1
+    for t in prange(tile_count):
+        tx0 = (t % tiles_x) * tile
+        ty0 = (t // tiles_x) * tile
+        tx1 = min(tx0 + tile, width) - 1
+        ty1 = min(ty0 + tile, height) - 1
+        zbuf = np.full((tile, tile), np.inf)
+        hit = np.empty(3)
+        for q in range(offsets[t], offsets[t + 1]):
+            i = items[q]
+            for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
+                yi = (0.5 * height - py - 0.5) * pixel
+                for px in range(max(box[i, 0], tx0), min(box[i, 1], tx1) + 1):
+                    xi = (px + 0.5 - 0.5 * width) * pixel
+                    if perspective:
+                        ok = _hit(S, i, 0.0, 0.0, xi, yi, hit)
+                    else:
+                        ok = _hit(S, i, xi, yi, 0.0, 0.0, hit)
+                    if ok and hit[0] < zbuf[py - ty0, px - tx0]:
+                        zbuf[py - ty0, px - tx0] = hit[0]
+        for py in range(ty0, ty1 + 1):
+            for px in range(tx0, tx1 + 1):
+                out_depth[py, px] = zbuf[py - ty0, px - tx0]
+        if depth_only:
+            continue
+        acc = np.zeros((tile, tile, 11))
+        for q in range(offsets[t], offsets[t + 1]):
+            i = items[q]
+            for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
+                yi = (0.5 * height - py - 0.5) * pixel
+                for px in range(max(box[i, 0], tx0), min(box[i, 1], tx1) + 1):
+                    xi = (px + 0.5 - 0.5 * width) * pixel
+                    if perspective:
+                        ok = _hit(S, i, 0.0, 0.0, xi, yi, hit)
+                    else:
+                        ok = _hit(S, i, xi, yi, 0.0, 0.0, hit)
+                    if not ok or hit[0] > zbuf[py - ty0, px - tx0] + S[i, S_EPS]:
+                        continue
+                    a = hit[1]
+                    b = hit[2]
+                    w = math.exp(-2.0 * (a * a + b * b))
+                    cell = acc[py - ty0, px - tx0]
+                    cell[0] += w
+                    for r in range(3):
+                        cell[1 + r] += w * normal[i, r]
+                        cell[4 + r] += w * albedo[i, r]
+                        cell[8 + r] += w * (rest[i, r] + a * rest_u[i, r] + b * rest_v[i, r])
+                    cell[7] += w * fracture[i]
+        for py in range(ty0, ty1 + 1):
+            for px in range(tx0, tx1 + 1):
+                for r in range(11):
+                    out_accum[py, px, r] = acc[py - ty0, px - tx0, r]
+
+
+# ---------------------------------------------------------------------------------------------
+# noise
+
+
+@njit
+def _fade(t):
+    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+
+
+@njit
+def _grad(h, x, y, z):
+    h = h & 15
+    u = x if h < 8 else y
+    if h < 4:
+        v = y
+    elif h == 12 or h == 14:
+        v = x
+    else:
+        v = z
+    return (u if (h & 1) == 0 else -u) + (v if (h & 2) == 0 else -v)
+
+
+@njit
+def perlin(perm, x, y, z):
+    """Improved gradient noise in about [−1, 1] (Perlin 2002, "Improving Noise");
+    perm : (512,) int64, a permutation of 0..255 repeated twice."""
+    fx = math.floor(x)
+    fy = math.floor(y)
+    fz = math.floor(z)
+    X = int(fx) & 255
+    Y = int(fy) & 255
+    Z = int(fz) & 255
+    x -= fx
+    y -= fy
+    z -= fz
+    u = _fade(x)
+    v = _fade(y)
+    w = _fade(z)
+    A = perm[X] + Y
+    AA = perm[A] + Z
+    AB = perm[A + 1] + Z
+    B = perm[X + 1] + Y
+    BA = perm[B] + Z
+    BB = perm[B + 1] + Z
+    l1 = _grad(perm[AA], x, y, z) + u * (_grad(perm[BA], x - 1, y, z) - _grad(perm[AA], x, y, z))
+    l2 = (_grad(perm[AB], x, y - 1, z)
+          + u * (_grad(perm[BB], x - 1, y - 1, z) - _grad(perm[AB], x, y - 1, z)))
+    l3 = (_grad(perm[AA + 1], x, y, z - 1)
+          + u * (_grad(perm[BA + 1], x - 1, y, z - 1) - _grad(perm[AA + 1], x, y, z - 1)))
+    l4 = (_grad(perm[AB + 1], x, y - 1, z - 1)
+          + u * (_grad(perm[BB + 1], x - 1, y - 1, z - 1) - _grad(perm[AB + 1], x, y - 1, z - 1)))
+    m1 = l1 + v * (l2 - l1)
+    m2 = l3 + v * (l4 - l3)
+    return m1 + w * (m2 - m1)
+
+
+@njit
+def fbm(perm, x, y, z, octaves):
+    """Fractal sum of ``octaves`` noise octaves (lacunarity 2, gain ½), about [−1, 1]."""
+    total = 0.0
+    amplitude = 0.5
+    frequency = 1.0
+    for _ in range(octaves):
+        total += amplitude * perlin(perm, x * frequency, y * frequency, z * frequency)
+        amplitude *= 0.5
+        frequency *= 2.0
+    return total
+
+
+@njit_parallel
+def fbm_gradient(perm, points, octaves, step, out):
+    """Central-difference gradient of :func:`fbm` at points (m, 3), into out (m, 3)."""
+    for p in prange(points.shape[0]):
+        for r in range(3):
+            hi = np.empty(3)
+            lo = np.empty(3)
+            for s in range(3):
+                hi[s] = points[p, s]
+                lo[s] = points[p, s]
+            hi[r] += step
+            lo[r] -= step
+            out[p, r] = (fbm(perm, hi[0], hi[1], hi[2], octaves)
+                         - fbm(perm, lo[0], lo[1], lo[2], octaves)) / (2.0 * step)
+
+
+# ---------------------------------------------------------------------------------------------
+# shading
+
+
+@njit
+def _shadow(maps, m, basis, origin, pixel, x, y, z, bias):
+    """Fraction of 3×3 shadow-map taps (map m, orthographic) that see the point lit."""
+    size_y = maps.shape[1]
+    size_x = maps.shape[2]
+    qx = basis[m, 0, 0] * (x - origin[m, 0]) + basis[m, 0, 1] * (y - origin[m, 1]) \
+        + basis[m, 0, 2] * (z - origin[m, 2])
+    qy = basis[m, 1, 0] * (x - origin[m, 0]) + basis[m, 1, 1] * (y - origin[m, 1]) \
+        + basis[m, 1, 2] * (z - origin[m, 2])
+    qz = basis[m, 2, 0] * (x - origin[m, 0]) + basis[m, 2, 1] * (y - origin[m, 1]) \
+        + basis[m, 2, 2] * (z - origin[m, 2])
+    cx = qx / pixel[m] + 0.5 * size_x - 0.5
+    cy = 0.5 * size_y - 0.5 - qy / pixel[m]
+    ix = int(math.floor(cx + 0.5))
+    iy = int(math.floor(cy + 0.5))
+    lit = 0.0
+    for dy in range(-1, 2):
+        for dx in range(-1, 2):
+            sx = ix + dx
+            sy = iy + dy
+            if sx < 0 or sy < 0 or sx >= size_x or sy >= size_y:
+                lit += 1.0
+            elif qz - bias <= maps[m, sy, sx]:
+                lit += 1.0
+    return lit / 9.0
+
+
+@njit_parallel
+def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
+          ground_color, ground_fade, light_dir, light_color, light_map, maps, map_basis,
+          map_origin, map_pixel, map_bias, ambient, surface, out):
+    """Deferred shading: Blinn–Phong with hemispherical ambient light, shadow maps, a ground
+    plane fading into the background, lighter and rougher fracture faces.
+
+    depth, accum : the splatting buffers (:func:`splat_tiles`), fracture normals already bumped
+    basis, eye, pixel : the perspective camera; background : (3,) linear RGB
+    ground : (7,) point (3), unit normal (3), enabled flag; ground_color : (3,)
+    ground_fade : (6,) centre (3), radius where fading starts, where it ends, checker size [m]
+    light_dir : (L, 3) unit, towards the lights; light_color : (L, 3); light_map : (L,) int64
+    index into maps or −1; maps : (M, h, w) float64 light depths; map_basis (M, 3, 3),
+    map_origin (M, 3), map_pixel (M,), map_bias (M,) [m]
+    ambient : (6,) sky colour (3), ground-bounce colour (3)
+    surface : (6,) specular, shininess of the boundary, then of fracture faces, fracture
+    lightening, checker contrast of the ground
+    out : (H, W, 3) float64 linear RGB
+    """
+    for py in prange(height):
+        for px in range(width):
+            cx = (px + 0.5 - 0.5 * width) * pixel
+            cy = (0.5 * height - py - 0.5) * pixel
+            dx = basis[0, 0] * cx + basis[1, 0] * cy + basis[2, 0]
+            dy = basis[0, 1] * cx + basis[1, 1] * cy + basis[2, 1]
+            dz = basis[0, 2] * cx + basis[1, 2] * cy + basis[2, 2]
+            dlen = math.sqrt(dx * dx + dy * dy + dz * dz)
+            vx = -dx / dlen
+            vy = -dy / dlen
+            vz = -dz / dlen
+            t_splat = depth[py, px]
+            weight = accum[py, px, 0]
+            if not weight > 0.0:
+                t_splat = np.inf
+            t_ground = np.inf
+            if ground[6] > 0.0:
+                denom = ground[3] * dx + ground[4] * dy + ground[5] * dz
+                above = (ground[3] * (eye[0] - ground[0]) + ground[4] * (eye[1] - ground[1])
+                         + ground[5] * (eye[2] - ground[2]))
+                if denom < 0.0 and above > 0.0:
+                    t_ground = above / -denom
+            if t_splat == np.inf and t_ground == np.inf:
+                for r in range(3):
+                    out[py, px, r] = background[r]
+                continue
+            if t_splat <= t_ground:
+                t = t_splat
+                nx = accum[py, px, 1]
+                ny = accum[py, px, 2]
+                nz = accum[py, px, 3]
+                nlen = math.sqrt(nx * nx + ny * ny + nz * nz)
+                if nlen > 0.0:
+                    nx /= nlen
+                    ny /= nlen
+                    nz /= nlen
+                frac = accum[py, px, 7] / weight
+                base = np.empty(3)
+                for r in range(3):
+                    a = accum[py, px, 4 + r] / weight
+                    base[r] = a + frac * surface[4] * (1.0 - a)
+                specular = (1.0 - frac) * surface[0] + frac * surface[2]
+                shininess = (1.0 - frac) * surface[1] + frac * surface[3]
+                fade = 0.0
+            else:
+                t = t_ground
+                nx = ground[3]
+                ny = ground[4]
+                nz = ground[5]
+                base = np.empty(3)
+                gx = eye[0] + t * dx
+                gz = eye[2] + t * dz
+                check = 1.0 + surface[5] * (1.0 if (math.floor(gx / ground_fade[5])
+                                                    + math.floor(gz / ground_fade[5])) % 2
+                                            == 0 else -1.0)
+                for r in range(3):
+                    base[r] = ground_color[r] * check
+                specular = 0.0
+                shininess = 1.0
+                rx = eye[0] + t * dx - ground_fade[0]
+                ry = eye[1] + t * dy - ground_fade[1]
+                rz = eye[2] + t * dz - ground_fade[2]
+                dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+                s = min(1.0, max(0.0, (dist - ground_fade[3])
+                                 / max(ground_fade[4] - ground_fade[3], 1e-12)))
+                fade = s * s * (3.0 - 2.0 * s)
+            x = eye[0] + t * dx
+            y = eye[1] + t * dy
+            z = eye[2] + t * dz
+            if nx * vx + ny * vy + nz * vz < 0.0:  # seen from behind (grazing blends)
+                nx = -nx
+                ny = -ny
+                nz = -nz
+            up = 0.5 + 0.5 * ny
+            col = np.empty(3)
+            for r in range(3):
+                col[r] = base[r] * (ambient[r] * up + ambient[3 + r] * (1.0 - up))
+            for l in range(light_dir.shape[0]):
+                lx = light_dir[l, 0]
+                ly = light_dir[l, 1]
+                lz = light_dir[l, 2]
+                ndotl = nx * lx + ny * ly + nz * lz
+                if ndotl <= 0.0:
+                    continue
+                lit = 1.0
+                m = light_map[l]
+                if m >= 0:
+                    off = 2.0 * map_pixel[m]
+                    lit = _shadow(maps, m, map_basis, map_origin, map_pixel, x + off * nx,
+                                  y + off * ny, z + off * nz, map_bias[m])
+                if lit == 0.0:
+                    continue
+                hx = lx + vx
+                hy = ly + vy
+                hz = lz + vz
+                hlen = math.sqrt(hx * hx + hy * hy + hz * hz)
+                spec = 0.0
+                if hlen > 0.0 and specular > 0.0:
+                    ndoth = max(0.0, (nx * hx + ny * hy + nz * hz) / hlen)
+                    spec = specular * ndoth ** shininess
+                for r in range(3):
+                    col[r] += lit * light_color[l, r] * (base[r] * ndotl + spec)
+            for r in range(3):
+                out[py, px, r] = (1.0 - fade) * col[r] + fade * background[r]
+
+
+@njit_parallel
+def downsample(image, factor, out):
+    """Box filter: out (H, W, 3) = means of factor × factor blocks of image."""
+    height = out.shape[0]
+    width = out.shape[1]
+    scale = 1.0 / (factor * factor)
+    for py in prange(height):
+        for px in range(width):
+            for r in range(3):
+                total = 0.0
+                for sy in range(factor):
+                    for sx in range(factor):
+                        total += image[py * factor + sy, px * factor + sx, r]
+                out[py, px, r] = total * scale

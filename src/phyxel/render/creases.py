@@ -1,0 +1,118 @@
+"""Sharp creases: surfels clipped against the tangent plane of the sheet they meet.
+
+Pauly et al. 2005 (§3.1, Fig. 9) represent sharp creases implicitly, as the intersection of
+surface sheets, and resolve them at render time with the CSG splat clipping of Wicke et al.
+2004: a surfel that reaches across a crease is cut by the local tangent plane of the other
+sheet. Here, for each surfel i of sheet s and each sheet t that creases with s:
+
+1. the nearest surfel j of t within ``SEARCH × r_i`` gives the plane (P_j, n_j) of t;
+2. the kept side is the inside of the solid: behind n_j at a convex crease, in front of it at a
+   concave one, told apart by the sign of (n_i − n_j)·(P_j − P_i) (negative when convex);
+3. in i's own disc coordinates (x = P_i + a T_u + b T_v, |T_u| = |T_v| = r_i) the plane is the
+   line α a + β b ≤ γ with α = m·T_u, β = m·T_v, γ = m·(P_j − P_i), normalised to α² + β² = 1.
+
+Clipping also removes the overlap across the crease that blue noise relies on to cover the
+surface near it (sampling ignores sheets), which would leave slivers open along the edge. So a
+clipped surfel's radius grows to cover its Voronoi cell among the surfels of its own sheet, cut
+at the crease lines (:func:`phyxel.render._kernels.crease_reach`): the disc then reaches the
+crease, and the line trims what lies beyond it.
+
+At most ``MAX_LINES`` (2) sheets clip one surfel, the nearest ones: enough for the edges and
+corners of boxes, and for a fracture face meeting the boundary.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from phyxel.render import _kernels
+
+__all__ = ["MAX_LINES", "NO_LINE", "crease_clip_lines"]
+
+MAX_LINES = 2
+"""Crease lines stored per surfel."""
+
+NO_LINE = (0.0, 0.0, 1.0)
+"""An unused line: 0·a + 0·b ≤ 1 holds on the whole disc."""
+
+SEARCH = 2.5
+"""Surfels of a creasing sheet are looked for within this × the surfel radius."""
+
+NEIGHBORS = 16
+"""Same-sheet neighbours that bound a clipped surfel's Voronoi cell."""
+
+MARGIN = 1.05
+"""Reach margin of the grown radius (as in :mod:`phyxel.sampling.surface`)."""
+
+MAX_GROWTH = 3.0
+"""A clipped surfel's radius grows at most by this factor."""
+
+
+def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
+                      sheet: np.ndarray, creases: dict[int, tuple[int, ...]]
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Radius scale (k,) float64 (≥ 1) and crease lines (k, MAX_LINES, 3) float64 of k rest
+    surfels, in the disc coordinates of the scaled axes.
+
+    position : (k, 3) float64 [m]; normal : (k, 3) float64, unit; radius : (k,) float64 [m]
+    sheet : (k,) int32; creases : sheet -> sheets it meets at a sharp crease
+    """
+    from phyxel.render.splat_frame import tangent_axes
+
+    k = len(position)
+    lines = np.tile(np.asarray(NO_LINE), (k, MAX_LINES, 1))
+    scale = np.ones(k)
+    pairs = [(s, t) for s, ts in creases.items() for t in ts]
+    if k < 2 or not pairs:
+        return scale, lines
+    position = np.ascontiguousarray(position, np.float64)
+    normal = np.ascontiguousarray(normal, np.float64)
+    tree = cKDTree(position)
+    found = tree.query_pairs(SEARCH * float(radius.max()), output_type="ndarray")
+    i = np.concatenate([found[:, 0], found[:, 1]]).astype(np.int64)
+    j = np.concatenate([found[:, 1], found[:, 0]]).astype(np.int64)
+    distance = np.linalg.norm(position[j] - position[i], axis=1)
+    span = max(max(max(p) for p in pairs), int(sheet.max())) + 1
+    code = np.unique([s * span + t for s, t in pairs])
+    keep = (distance < SEARCH * radius[i]) & np.isin(sheet[i].astype(np.int64) * span
+                                                     + sheet[j], code)
+    i, j, distance = i[keep], j[keep], distance[keep]
+    if len(i) == 0:
+        return scale, lines
+    # the nearest surfel of each creasing sheet, then the MAX_LINES nearest sheets
+    order = np.lexsort((distance, sheet[j], i))
+    i, j, distance = i[order], j[order], distance[order]
+    first = np.ones(len(i), bool)
+    first[1:] = (i[1:] != i[:-1]) | (sheet[j][1:] != sheet[j][:-1])
+    i, j, distance = i[first], j[first], distance[first]
+    order = np.lexsort((distance, i))
+    i, j = i[order], j[order]
+    rank = np.arange(len(i)) - np.searchsorted(i, i)
+    use = rank < MAX_LINES
+    i, j, rank = i[use], j[use], rank[use]
+
+    e1, e2 = tangent_axes(normal)
+    offset = position[j] - position[i]
+    convex = np.einsum("ka,ka->k", normal[i] - normal[j], offset) < 0.0
+    m = np.where(convex[:, None], normal[j], -normal[j])
+    alpha = np.einsum("ka,ka->k", m, e1[i]) * radius[i]
+    beta = np.einsum("ka,ka->k", m, e2[i]) * radius[i]
+    gamma = np.einsum("ka,ka->k", m, offset)
+    length = np.hypot(alpha, beta)
+    cuts = length > 1e-6 * radius[i]
+    i, rank = i[cuts], rank[cuts]
+    line = np.stack([alpha[cuts], beta[cuts], gamma[cuts]], axis=1) / length[cuts, None]
+    lines[i, rank] = line
+
+    clipped = np.unique(i)
+    q = min(NEIGHBORS, k - 1)
+    _, neighbors = tree.query(position[clipped], k=q + 1)
+    reach = np.empty(len(clipped))
+    _kernels.crease_reach(clipped, np.ascontiguousarray(neighbors[:, 1:], np.int64), position,
+                          e1, e2, radius, sheet, lines, MAX_GROWTH, reach)
+    scale[clipped] = np.clip(MARGIN * reach / radius[clipped], 1.0, MAX_GROWTH)
+    lines[:, :, 2] /= scale[:, None]
+    unused = (lines[:, :, 2] >= 1.0) | ((lines[:, :, 0] == 0.0) & (lines[:, :, 1] == 0.0))
+    lines[unused] = NO_LINE
+    return scale, lines
