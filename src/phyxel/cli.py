@@ -1,6 +1,8 @@
-"""The ``phyxel`` command: ``phyxel run SCENE`` and ``phyxel info SCENE``.
+"""The ``phyxel`` command: ``phyxel run SCENE``, ``phyxel info SCENE`` and
+``phyxel render RUN_DIR``.
 
-User mistakes (bad scene, missing or open mesh) print one clear message and exit with status 2;
+User mistakes (bad scene, missing or open mesh, no such run directory, a bad frame range) print
+one clear message and exit with status 2;
 a run that blows up exits with status 3 after keeping every frame written so far.
 """
 
@@ -37,8 +39,17 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scene", type=Path, help="scene file (TOML)")
     run.add_argument("-o", "--output", type=Path, help="run directory (default: [output])")
     run.add_argument("--frames", type=int, help="number of frames (default: the scene's)")
+    run.add_argument("--render", action="store_true",
+                     help="render each frame as it is written (render/NNNN.png) and "
+                          "animation.mp4 at the end")
     info = sub.add_parser("info", help="sample a scene and print its size and time step")
     info.add_argument("scene", type=Path, help="scene file (TOML)")
+    render = sub.add_parser("render", help="render a run directory to PNGs and animation.mp4")
+    render.add_argument("run_dir", type=Path, help="run directory (written by `phyxel run`)")
+    render.add_argument("--engine", choices=("splat", "povray"), default="splat",
+                        help="built-in splat renderer (default) or POV-Ray (if installed)")
+    render.add_argument("--frames", metavar="A:B",
+                        help="frames A (included) to B (excluded); A:, :B or one frame N")
     return parser
 
 
@@ -110,6 +121,11 @@ def _cmd_run(args) -> int:
                TextColumn("t = {task.fields[sim_time]:.3f} s"),
                TextColumn("{task.fields[per_frame]:.2f} s/frame"), TimeRemainingColumn())
     command = " ".join(["phyxel", *sys.argv[1:]])
+    renderer = None
+    if args.render:
+        from phyxel.render.run import LiveRenderer
+
+        renderer = LiveRenderer(out)
     try:
         with Progress(*columns, console=console, transient=False) as progress:
             task = progress.add_task("run", total=frames, sim_time=0.0, per_frame=0.0)
@@ -117,6 +133,8 @@ def _cmd_run(args) -> int:
             def report(record):
                 if record["frame"] > 0:
                     walls.append(record["wall_seconds"])
+                if renderer is not None:
+                    renderer.render(record["frame"])
                 progress.update(task, completed=record["frame"], sim_time=record["time"],
                                 per_frame=statistics.median(walls) if walls else 0.0)
 
@@ -124,7 +142,10 @@ def _cmd_run(args) -> int:
     except SimulationBlowUp as error:
         console.print(f"[red]the simulation blew up:[/] {error}")
         console.print(f"frames written so far are kept in {out}")
+        if renderer is not None and renderer.finish():
+            console.print(f"video of those frames: {Path(out) / 'animation.mp4'}")
         return EXIT_BLOW_UP
+    video = renderer.finish() if renderer is not None else None
     summary = Table(title="run complete", show_header=False)
     energy = sim.energy()
     for key, value in [
@@ -134,6 +155,7 @@ def _cmd_run(args) -> int:
         ("node-steps per second",
          f"{sim.nodes.count * sim.step_count / max(sum(walls), 1e-9):,.0f}"),
         ("fragments", str(int(sim.fragments().max() + 1))),
+        *([("video", str(video))] if video else []),
         ("energy (kin / elastic / grav)",
          f"{energy['kinetic']:.4g} / {energy['elastic']:.4g} / {energy['gravity']:.4g} J"),
     ]:
@@ -142,17 +164,44 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_render(args) -> int:
+    from phyxel.render.run import RenderError, RunFrames, parse_frames, render_run
+
+    run = RunFrames(args.run_dir)
+    selected = parse_frames(args.frames, run.count)
+    if args.engine == "povray":
+        from phyxel.render import povray
+
+        if povray.executable() is None:
+            raise RenderError(povray.MISSING)
+    columns = (TextColumn("render {task.completed}/{task.total}"), BarColumn(),
+               TextColumn("frame {task.fields[frame]}"), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=False) as progress:
+        task = progress.add_task("render", total=len(selected), frame=selected.start)
+        written = render_run(run.path, selected, engine=args.engine,
+                             progress=lambda frame: progress.update(task, advance=1, frame=frame))
+    summary = Table(title="render complete", show_header=False)
+    for key, value in [("engine", args.engine), ("frames", f"{len(written)} "
+                        f"({selected.start} to {selected.stop - 1})"),
+                       ("images", str(run.path / "render" / "NNNN.png")),
+                       ("video", str(run.path / "animation.mp4"))]:
+        summary.add_row(key, value)
+    Console().print(summary)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``phyxel`` command; returns the exit status."""
     from phyxel.geometry import GeometryError
+    from phyxel.render.run import RenderError
     from phyxel.scene import SceneError
 
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(message)s", handlers=[RichHandler(console=console)])
     try:
-        return {"run": _cmd_run, "info": _cmd_info}[args.command](args)
-    except (SceneError, GeometryError) as error:
+        return {"run": _cmd_run, "info": _cmd_info, "render": _cmd_render}[args.command](args)
+    except (SceneError, GeometryError, RenderError) as error:
         console.print(f"[red]error:[/] {error}", highlight=False)
         return EXIT_USER_ERROR
     except OSError as error:  # an unwritable or clashing output path, a full disk

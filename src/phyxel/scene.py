@@ -48,6 +48,7 @@ __all__ = [
     "CylinderShape",
     "ExplosionForce",
     "Force",
+    "Light",
     "Material",
     "MeshShape",
     "Obstacle",
@@ -549,8 +550,29 @@ class Camera(_Strict):
         return self
 
 
+class Light(_Strict):
+    """A directional light (the sun, a far lamp), lighting the scene from `direction`."""
+
+    direction: Vec3 = Field(
+        description="Direction from the scene towards the light (non-zero; need not be unit)."
+    )
+    color: Color = Field((1.0, 1.0, 1.0), description="Linear RGB, each in [0, 1].")
+    intensity: NonNegative = Field(1.0, description="Multiplies `color`, >= 0.")
+    shadows: bool = Field(True, description="Casts shadows (on the bodies and the ground).")
+
+    @field_validator("direction")
+    @classmethod
+    def _nonzero_direction(cls, direction: tuple[float, float, float]):
+        if not math.sqrt(sum(c * c for c in direction)) > 1e-12:
+            raise PydanticCustomError(
+                "scene_direction", "direction must be non-zero, got {got}",
+                {"got": _show(direction)},
+            )
+        return direction
+
+
 class RenderSettings(_Strict):
-    """Image size, background and camera of rendered frames."""
+    """Image size, background, camera, lights and look of rendered frames."""
 
     width: Annotated[int, _Range(lo=0, lo_open=True)] = Field(
         960, description="Image width [pixels] (> 0)."
@@ -560,7 +582,27 @@ class RenderSettings(_Strict):
     )
     background: Color = Field((1.0, 1.0, 1.0), description="Linear RGB, each in [0, 1].")
     camera: Camera | None = Field(
-        None, description="Camera; absent = framed automatically around the bodies."
+        None, description="Camera; absent = framed automatically around the bodies at frame 0 "
+        "and the ground below them."
+    )
+    lights: list[Light] | None = Field(
+        None, description="[[render.lights]] array; absent = a key light with shadows from "
+        "above left of the camera and a fill light from the right."
+    )
+    ground: bool = Field(
+        True, description="Draw a ground plane: the first plane obstacle, else a horizontal "
+        "plane under the bodies at frame 0."
+    )
+    ground_color: Color = Field((0.78, 0.78, 0.76), description="Linear RGB, each in [0, 1].")
+    supersampling: Annotated[int, _Range(lo=1, hi=4)] = Field(
+        2, description="Samples per pixel along each axis (antialiasing), in [1, 4]."
+    )
+    bump_amplitude: NonNegative = Field(
+        0.5, description="Roughness of fracture faces: typical slope of the 3D-noise bumps "
+        "that tilt their normals, >= 0; 0 = smooth."
+    )
+    bump_scale: Positive = Field(
+        0.01, description="Feature size of the fracture-face bumps [m] (> 0)."
     )
 
 

@@ -2,7 +2,8 @@
 
     manifest.json         scene, command, versions, git commit, seed, sizes, status
     stats.jsonl           one JSON line per frame
-    frames/surfels_NNNN.ply, frames/nodes_NNNN.npz
+    frames/surfels_NNNN.ply, frames/nodes_NNNN.npz (surfels with their splat axes and
+                                                  crease lines, see phyxel.io.ply)
     checkpoint.npz        the whole state at the last frame written
 """
 
@@ -16,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from phyxel.io.ply import write_surfels
+from phyxel.io.ply import SPLAT_FIELDS, write_surfels
+from phyxel.render.splat_frame import CreaseCache, splat_frame
 
 __all__ = ["RunDirectory", "versions", "git_commit"]
 
@@ -53,6 +55,7 @@ class RunDirectory:
         self.path = path
         self.manifest = manifest
         self.write_nodes = write_nodes
+        self._creases = CreaseCache()
         self._stats = open(path / "stats.jsonl", "w", encoding="utf-8")  # noqa: SIM115
 
     @classmethod
@@ -85,10 +88,10 @@ class RunDirectory:
 
     def write_frame(self, frame: int, sim, record: dict) -> None:
         """Write the surfels (and nodes) of the current state and its stats line."""
-        position, normal = sim.surfels.deformed()
-        surfels = sim.surfels
-        write_surfels(self.path / "frames" / f"surfels_{frame:04d}.ply", position, normal,
-                      surfels.radius, surfels.sheet, surfels.kind)
+        splats = splat_frame(sim, self._creases)
+        write_surfels(self.path / "frames" / f"surfels_{frame:04d}.ply", splats.position,
+                      splats.normal, splats.radius, splats.sheet, splats.kind,
+                      splat={key: getattr(splats, key) for key in SPLAT_FIELDS})
         if self.write_nodes:
             nodes = sim.nodes
             np.savez_compressed(
