@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/phyxel run scenes/demo.toml -o runs/demo
+	$(VENV)/bin/phyxel run scenes/demo.toml -o runs/demo --render
+	@echo "video: runs/demo/animation.mp4"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
