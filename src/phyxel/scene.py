@@ -593,7 +593,7 @@ class RenderSettings(_Strict):
         True, description="Draw a ground plane: the first plane obstacle, else a horizontal "
         "plane under the bodies at frame 0."
     )
-    ground_color: Color = Field((0.78, 0.78, 0.76), description="Linear RGB, each in [0, 1].")
+    ground_color: Color = Field((0.62, 0.62, 0.6), description="Linear RGB, each in [0, 1].")
     supersampling: Annotated[int, _Range(lo=1, hi=4)] = Field(
         2, description="Samples per pixel along each axis (antialiasing), in [1, 4]."
     )

@@ -508,8 +508,9 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
                 if denom < 0.0 and above > 0.0:
                     t_ground = above / -denom
             if t_splat == np.inf and t_ground == np.inf:
-                for r in range(3):
-                    out[py, px, r] = background[r]
+                out[py, px, 0] = background[0]
+                out[py, px, 1] = background[1]
+                out[py, px, 2] = background[2]
                 continue
             if t_splat <= t_ground:
                 t = t_splat
@@ -522,10 +523,12 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
                     ny /= nlen
                     nz /= nlen
                 frac = accum[py, px, 7] / weight
-                base = np.empty(3)
-                for r in range(3):
-                    a = accum[py, px, 4 + r] / weight
-                    base[r] = a + frac * surface[4] * (1.0 - a)
+                a0 = accum[py, px, 4] / weight
+                a1 = accum[py, px, 5] / weight
+                a2 = accum[py, px, 6] / weight
+                b0 = a0 + frac * surface[4] * (1.0 - a0)
+                b1 = a1 + frac * surface[4] * (1.0 - a1)
+                b2 = a2 + frac * surface[4] * (1.0 - a2)
                 specular = (1.0 - frac) * surface[0] + frac * surface[2]
                 shininess = (1.0 - frac) * surface[1] + frac * surface[3]
                 fade = 0.0
@@ -534,14 +537,13 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
                 nx = ground[3]
                 ny = ground[4]
                 nz = ground[5]
-                base = np.empty(3)
                 gx = eye[0] + t * dx
                 gz = eye[2] + t * dz
-                check = 1.0 + surface[5] * (1.0 if (math.floor(gx / ground_fade[5])
-                                                    + math.floor(gz / ground_fade[5])) % 2
-                                            == 0 else -1.0)
-                for r in range(3):
-                    base[r] = ground_color[r] * check
+                cell = math.floor(gx / ground_fade[5]) + math.floor(gz / ground_fade[5])
+                check = 1.0 + surface[5] * (1.0 if cell % 2 == 0 else -1.0)
+                b0 = ground_color[0] * check
+                b1 = ground_color[1] * check
+                b2 = ground_color[2] * check
                 specular = 0.0
                 shininess = 1.0
                 rx = eye[0] + t * dx - ground_fade[0]
@@ -559,9 +561,9 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
                 ny = -ny
                 nz = -nz
             up = 0.5 + 0.5 * ny
-            col = np.empty(3)
-            for r in range(3):
-                col[r] = base[r] * (ambient[r] * up + ambient[3 + r] * (1.0 - up))
+            c0 = b0 * (ambient[0] * up + ambient[3] * (1.0 - up))
+            c1 = b1 * (ambient[1] * up + ambient[4] * (1.0 - up))
+            c2 = b2 * (ambient[2] * up + ambient[5] * (1.0 - up))
             for l in range(light_dir.shape[0]):
                 lx = light_dir[l, 0]
                 ly = light_dir[l, 1]
@@ -585,10 +587,12 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
                 if hlen > 0.0 and specular > 0.0:
                     ndoth = max(0.0, (nx * hx + ny * hy + nz * hz) / hlen)
                     spec = specular * ndoth ** shininess
-                for r in range(3):
-                    col[r] += lit * light_color[l, r] * (base[r] * ndotl + spec)
-            for r in range(3):
-                out[py, px, r] = (1.0 - fade) * col[r] + fade * background[r]
+                c0 += lit * light_color[l, 0] * (b0 * ndotl + spec)
+                c1 += lit * light_color[l, 1] * (b1 * ndotl + spec)
+                c2 += lit * light_color[l, 2] * (b2 * ndotl + spec)
+            out[py, px, 0] = (1.0 - fade) * c0 + fade * background[0]
+            out[py, px, 1] = (1.0 - fade) * c1 + fade * background[1]
+            out[py, px, 2] = (1.0 - fade) * c2 + fade * background[2]
 
 
 @njit_parallel

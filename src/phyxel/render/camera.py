@@ -17,8 +17,8 @@ AUTO_ELEVATION = 22.0
 AUTO_AZIMUTH = 25.0
 """Azimuth of the automatic camera from +z towards +x [degrees]."""
 
-AUTO_MARGIN = 1.15
-"""The framed sphere's radius is enlarged by this factor."""
+AUTO_MARGIN = 1.3
+"""The framed box is enlarged by this factor about its centre (room to move)."""
 
 
 def look_at_basis(forward, up=(0.0, 1.0, 0.0)) -> np.ndarray:
@@ -93,10 +93,21 @@ def auto_camera(lo, hi, width: int, height: int, fov: float = 40.0,
     if ground_height is not None and ground_height < lo[1]:
         lo[1] = ground_height
     center = 0.5 * (lo + hi)
-    radius = AUTO_MARGIN * max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
     half_v = math.radians(fov) / 2.0
     half_h = math.atan(math.tan(half_v) * width / height)
-    distance = radius / math.sin(min(half_v, half_h))
     el, az = math.radians(AUTO_ELEVATION), math.radians(AUTO_AZIMUTH)
     direction = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
-    return View.look_at(center + distance * direction, center, fov, width, height)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    # the nearest distance at which the box, enlarged by the margin, fills the image
+    low, high = 0.0, AUTO_MARGIN * radius / math.sin(min(half_v, half_h))
+    for _ in range(40):
+        distance = 0.5 * (low + high)
+        view = View.look_at(center + distance * direction, center, fov, width, height)
+        q = (center + AUTO_MARGIN * (corners - center) - view.origin) @ view.basis.T
+        inside = np.all(q[:, 2] > 0.0) and np.all(
+            np.abs(q[:, 0]) <= q[:, 2] * math.tan(half_h)) and np.all(
+            np.abs(q[:, 1]) <= q[:, 2] * math.tan(half_v))
+        low, high = (low, distance) if inside else (distance, high)
+    return View.look_at(center + high * direction, center, fov, width, height)

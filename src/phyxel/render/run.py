@@ -175,8 +175,8 @@ def default_lights(view: View) -> list[Light]:
     up = np.array([0.0, 1.0, 0.0])
     key = -0.45 * right + 1.0 * up - 0.55 * forward
     fill = 0.9 * right + 0.35 * up - 0.5 * forward
-    return [Light(key / np.linalg.norm(key), np.array([1.0, 0.97, 0.92]), True),
-            Light(fill / np.linalg.norm(fill), np.array([0.26, 0.28, 0.32]), False)]
+    return [Light(key / np.linalg.norm(key), np.array([0.85, 0.82, 0.78]), True),
+            Light(fill / np.linalg.norm(fill), np.array([0.22, 0.24, 0.28]), False)]
 
 
 def render_frame_png(run: RunFrames, setup: RenderSetup, frame: int, out: Path) -> Path:

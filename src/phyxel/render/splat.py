@@ -25,7 +25,7 @@ from phyxel.render import _kernels
 from phyxel.render.camera import View
 from phyxel.render.splat_frame import SplatFrame
 
-__all__ = ["Light", "Ground", "Look", "splat", "render_splats", "to_srgb8"]
+__all__ = ["Light", "Ground", "Look", "splat_buffers", "render_splats", "to_srgb8"]
 
 TILE = 32
 """Tile edge [pixels] of the parallel splatting pass."""
@@ -54,7 +54,7 @@ class Ground:
 
     point: np.ndarray
     normal: np.ndarray
-    color: np.ndarray = field(default_factory=lambda: np.array([0.78, 0.78, 0.76]))
+    color: np.ndarray = field(default_factory=lambda: np.array([0.62, 0.62, 0.6]))
 
 
 @dataclass(frozen=True)
@@ -67,17 +67,17 @@ class Look:
     bump_scale: float = 0.01
     depth_tolerance: float = 1.0
     shadow_map_size: int = 2048
-    ambient_sky: tuple[float, float, float] = (0.30, 0.31, 0.33)
+    ambient_sky: tuple[float, float, float] = (0.26, 0.27, 0.30)
     ambient_ground: tuple[float, float, float] = (0.12, 0.11, 0.10)
     boundary_specular: float = 0.25
     boundary_shininess: float = 40.0
     fracture_specular: float = 0.03
     fracture_shininess: float = 6.0
     fracture_lighten: float = 0.35
-    checker: float = 0.04
+    checker: float = 0.03
 
 
-def splat(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only: bool = False,
+def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only: bool = False,
           cull: int = 1, depth_tolerance: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Visibility splatting of ``frame`` into ``view``: depth (H, W) float64 (inf where
     empty) and the accumulation buffer (H, W, 11) (see :func:`_kernels.splat_tiles`).
@@ -158,7 +158,7 @@ def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: lis
     big = view.scaled(ss) if ss > 1 else view
     albedo = np.ascontiguousarray(albedo, np.float64)
     if frame.count:
-        depth, accum = splat(frame, albedo, big, depth_tolerance=look.depth_tolerance)
+        depth, accum = splat_buffers(frame, albedo, big, depth_tolerance=look.depth_tolerance)
         _bump(accum, look)
         center, radius = _bounding_sphere(frame)
     else:
@@ -171,7 +171,7 @@ def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: lis
         if light.shadows and frame.count:
             shadow_view = View.orthographic(-np.asarray(light.direction), center, radius,
                                             look.shadow_map_size)
-            shadow_depth, _ = splat(frame, albedo, shadow_view, depth_only=True, cull=-1)
+            shadow_depth, _ = splat_buffers(frame, albedo, shadow_view, depth_only=True, cull=-1)
             index = len(maps)
             maps.append(shadow_depth)
             map_basis.append(shadow_view.basis)
