@@ -25,6 +25,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/step_throughput.py
 	$(PY) benchmarks/scene_frames.py
+	$(PY) benchmarks/render_throughput.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
