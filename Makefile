@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/phyxel run scenes/demo.toml -o runs/demo
+	$(VENV)/bin/phyxel run scenes/demo.toml -o runs/demo --render
+	@echo "video: runs/demo/animation.mp4"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
@@ -24,6 +25,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/step_throughput.py
 	$(PY) benchmarks/scene_frames.py
+	$(PY) benchmarks/render_throughput.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -34,6 +34,8 @@ def test_shipped_scene_runs_two_frames(path, tmp_path):
     surfels = read_surfels(out / "frames" / "surfels_0002.ply")
     assert len(surfels["radius"]) == sim.surfels.count
     assert np.isfinite(surfels["position"]).all()
+    cracks = json.loads((out / "frames" / "cracks_0002.json").read_text())
+    assert cracks["frame"] == 2 and isinstance(cracks["fronts"], list)
     nodes = np.load(out / "frames" / "nodes_0002.npz")
     assert nodes["position"].shape == (sim.nodes.count, 3)
     checkpoint = np.load(out / "checkpoint.npz")

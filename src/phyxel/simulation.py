@@ -34,7 +34,7 @@ from phyxel.mechanics.forces import (
     compute_internal_forces,
     displacement_gradients,
 )
-from phyxel.mls.embedding import deform
+from phyxel.mls.embedding import build_embedding, deform, point_gradient
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 
 __all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
@@ -82,6 +82,17 @@ class SurfelView:
         gradient = displacement_gradients(w.nodes, w.neighborhood)
         return deform(w.embedding, w.surfels.rest_position, w.surfels.rest_normal,
                       w.nodes.rest_position, w.nodes.displacement, gradient)
+
+    def deformation_gradient(self) -> np.ndarray:
+        """(k, 3, 3) float64 deformation gradient F at the surfels (the field that moves them):
+        a rest tangent t maps to F t in world space (the splats' elliptical axes)."""
+        w = self._world
+        return point_gradient(w.embedding, displacement_gradients(w.nodes, w.neighborhood))
+
+    @property
+    def rest_normal(self) -> np.ndarray:
+        """(k, 3) float64 rest unit normals."""
+        return self._world.surfels.rest_normal
 
     def position(self) -> np.ndarray:
         """(k, 3) float64 world positions [m]."""
@@ -160,6 +171,31 @@ class Simulation:
     def displacement_gradient(self) -> np.ndarray:
         """(n, 3, 3) float64 ∂u/∂X at the nodes."""
         return self._world.buffers.G
+
+    def crack_polylines(self) -> list[dict]:
+        """Every crack front as a JSON-ready polyline: its crack, whether it is a loop, and
+        its crack nodes in rest space and in world space (carried by the deformation)."""
+        w = self._world
+        fronts = w.fronts
+        if not fronts:
+            return []
+        points = np.concatenate([f.nodes for f in fronts])
+        body = np.concatenate([np.full(f.count, w.sheets[w.crack_sheets[f.crack]].body)
+                               for f in fronts])
+        nodes = w.nodes
+        embedding = build_embedding(points, body, nodes.rest_position, nodes.support_radius,
+                                    nodes.body)
+        gradient = displacement_gradients(nodes, w.neighborhood)
+        world, _ = deform(embedding, points, np.zeros_like(points), nodes.rest_position,
+                          nodes.displacement, gradient)
+        out, start = [], 0
+        for f in fronts:
+            rows = slice(start, start + f.count)
+            start += f.count
+            out.append({"crack": int(f.crack), "closed": bool(f.closed),
+                        "rest": np.round(f.nodes, 7).tolist(),
+                        "world": np.round(world[rows], 7).tolist()})
+        return out
 
     def add_crack_surface(self, surface: CrackSurface) -> np.ndarray:
         """Cut the material along a rest-space crack surface (a prescribed crack).
@@ -284,7 +320,9 @@ class Simulation:
             "surfels": self.surfels.count, "fronts": len(self.crack_fronts),
             "crack_nodes": sum(f.count for f in self.crack_fronts),
             "fracture_surfels": int((self.surfels.kind == 1).sum()),
-            "fragments": int(self.fragments().max(initial=-1) + 1), **energy,
+            "fragments": int(self.fragments().max(initial=-1) + 1),
+            **{f"cracks_{k}": v for k, v in self._world.fracture_events.as_dict().items()},
+            **energy,
             "max_speed": float(np.linalg.norm(self.nodes.velocity, axis=1).max(initial=0.0)),
             "wall_seconds": wall_seconds,
         }

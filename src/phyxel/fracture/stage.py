@@ -222,10 +222,9 @@ def _start_crack(world, site: Site, cracks: CrackSet, work: _StepWork,
     front = new_front(site, crack, radius, model.bodies[body], count)
     world.crack_sheets.append(len(world.sheets))
     boundary = tuple(s.index for s in world.sheets if s.body == body and s.kind != SHEET_FRACTURE)
-    for side in (0, 1):
-        index = len(world.sheets)
-        world.sheets.append(Sheet(index=index, kind=SHEET_FRACTURE, body=body, crack=crack,
-                                  creases=(index + 1 - 2 * side, *boundary)))
+    for _ in (0, 1):  # each face meets the outer surface at a crease (clipped at render time)
+        world.sheets.append(Sheet(index=len(world.sheets), kind=SHEET_FRACTURE, body=body,
+                                  crack=crack, creases=boundary))
     centre = np.repeat(site.point[None], front.count, axis=0)
     world.crack_surfaces.append(CrackSurface(np.zeros((0, 3, 3)), normal=site.normal))
     move = classify([front], [centre], lambda f, g=model.bodies[body]: g, cracks,

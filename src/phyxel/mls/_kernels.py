@@ -393,3 +393,20 @@ def visible_through_nodes(point_offsets, point_nodes, anchor, offsets, indices,
                     hi = mid
             out_visible[k] = lo < offsets[i + 1] and indices[lo] == j and \
                 transparency_weight[lo] > 0.0
+
+
+@njit_parallel
+def point_gradients(offsets, indices, w, G, out_F):
+    """Deformation gradient at embedded points, F(P) = I + Σ_j w_j G_j, the same field that
+    moves them in :func:`deform_points` (Müller et al. 2004, §5); out_F (m, 3, 3)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        for a in range(3):
+            for b in range(3):
+                out_F[p, a, b] = 1.0 if a == b else 0.0
+        for k in range(offsets[p], offsets[p + 1]):
+            j = indices[k]
+            wk = w[k]
+            for a in range(3):
+                for b in range(3):
+                    out_F[p, a, b] += wk * G[j, a, b]
