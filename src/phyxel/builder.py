@@ -61,6 +61,7 @@ class World:
     fracture_rng: np.random.Generator = field(default_factory=np.random.default_rng)
     fracture_events: FractureEvents = field(default_factory=FractureEvents)
     surfel_index: GrowingIndex = field(default_factory=GrowingIndex)
+    crack_set: tuple | None = None
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None
 

@@ -23,7 +23,6 @@ from scipy.spatial import cKDTree
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
-from phyxel.fracture.surface import CrackSet
 
 __all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front"]
 
@@ -50,7 +49,7 @@ def _over(stress: np.ndarray, threshold: np.ndarray) -> np.ndarray:
     return np.flatnonzero(_bound(stress) > threshold)
 
 
-def find_sites(world, cracks: CrackSet, rng: np.random.Generator, samples: int) -> list[Site]:
+def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP)."""
     nodes = world.nodes
     S = world.buffers.stress

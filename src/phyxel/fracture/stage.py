@@ -74,10 +74,9 @@ def can_fracture(world) -> bool:
 def fracture_stage(world, dt: float) -> None:
     """One fracture step of Δt [s] (the order of §5 / Fig. 8)."""
     work = _StepWork()
-    cracks = CrackSet(world.crack_surfaces)
     if world.fronts:
-        _advance_fronts(world, cracks, dt, work)
-    _initiate(world, CrackSet(world.crack_surfaces), work)
+        _advance_fronts(world, dt, work)
+    _initiate(world, work)
     if work.triangles or work.points:
         _adapt(world, work)
 
@@ -91,7 +90,16 @@ def _radius(world, front: CrackFront) -> float:
     return float(world.model.surfel_spacing[_body_of(world, front)])
 
 
-def _advance_fronts(world, cracks: CrackSet, dt: float, work: _StepWork) -> None:
+def _all_cracks(world) -> CrackSet:
+    """Every crack's triangles in one search structure, rebuilt only when they changed."""
+    count = sum(len(s.triangles) for s in world.crack_surfaces)
+    key = (len(world.crack_surfaces), count)
+    if world.crack_set is None or world.crack_set[0] != key:
+        world.crack_set = (key, CrackSet(world.crack_surfaces))
+    return world.crack_set[1]
+
+
+def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     model, nodes = world.model, world.nodes
     fronts = world.fronts
     points = np.concatenate([f.nodes for f in fronts])
@@ -108,10 +116,14 @@ def _advance_fronts(world, cracks: CrackSet, dt: float, work: _StepWork) -> None
         olds.append(propagate(f, stress[rows], base[rows], dt, model.crack_speed[material],
                               model.propagation_history[material], spacing[rows],
                               smoothing=float(spacing[rows].mean())))
+    kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
+    moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
+    if not moving:
+        return
+    fronts, olds = [f for f, _ in moving], [o for _, o in moving]
     snap = np.array([_radius(world, f) for f in fronts])
-    moves = classify(fronts, olds, lambda f: model.bodies[_body_of(world, f)], cracks, snap,
-                     gradient_step=1e-3 * float(snap.min()))
-    kept: list[CrackFront] = []
+    moves = classify(fronts, olds, lambda f: model.bodies[_body_of(world, f)],
+                     _all_cracks(world), snap, gradient_step=1e-3 * float(snap.min()))
     for move, d in zip(moves, snap, strict=True):
         if not _sweep(world, move, d, work) and not move.outside[1:-1].any():
             kept.append(move.front)  # arrested: nothing changes, not even its end nodes
@@ -195,14 +207,15 @@ def _set_fronts(world) -> None:
 
 
 # --- initiation ---------------------------------------------------------------------------
-def _initiate(world, cracks: CrackSet, work: _StepWork) -> None:
+def _initiate(world, work: _StepWork) -> None:
     """Start the cracks of this step."""
     model, nodes = world.model, world.nodes
     if not np.isfinite(nodes.threshold).any():
         return
-    sites = find_sites(world, cracks, world.fracture_rng, model.crack_samples)
+    sites = find_sites(world, world.fracture_rng, model.crack_samples)
     if not sites:
         return
+    cracks = _all_cracks(world)
     for site in sites:
         _start_crack(world, site, cracks, work)
         world.fracture_events.initiated += 1
@@ -247,7 +260,7 @@ def add_notch(world, body: int, center, normal, radius: float) -> None:
     nearest = members[np.argmin(np.linalg.norm(nodes.rest_position[members] - center, axis=1))]
     site = Site(center, np.asarray(normal, float), 0.0, int(nearest))
     work = _StepWork()
-    _start_crack(world, site, CrackSet(world.crack_surfaces), work, radius)
+    _start_crack(world, site, _all_cracks(world), work, radius)
     _set_fronts(world)
     for front in world.fronts:  # the notch faces behind the rim are cut fully
         front.travel[:] = np.inf

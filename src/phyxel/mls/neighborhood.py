@@ -19,6 +19,8 @@ __all__ = ["Neighborhood", "build_neighborhood", "RCOND"]
 RCOND = 1e-3
 """Eigenvalues of A_i below RCOND·λ_max are lifted to it (cond(A_i) ≤ 1/RCOND). The sampler
 gives cond < 1e3 to every node of an uncut body, so this acts only where cracks cut."""
+STIFFNESS_CAP = 2.0
+"""A cut node is at most this many times as stiff (tr A⁻¹) as it was uncut."""
 
 
 @dataclass
@@ -36,6 +38,7 @@ class Neighborhood:
     rank : (n,) int8 3 minus the directions the robust inverse lifted (3 = well conditioned)
     incoming_offsets, incoming_pairs : the transpose: the pairs (i, j) whose j is a given node,
         so forces can be gathered without write races.
+    stiffness_ref : (n,) tr A_i⁻¹ of the uncut body, against which cut nodes are capped.
     """
 
     offsets: np.ndarray
@@ -49,6 +52,7 @@ class Neighborhood:
     rank: np.ndarray
     incoming_offsets: np.ndarray
     incoming_pairs: np.ndarray
+    stiffness_ref: np.ndarray | None = None
 
     @property
     def pair_count(self) -> int:
@@ -82,14 +86,22 @@ class Neighborhood:
         )
         # A node whose visible neighbours no longer span 3D (a sliver left by cracks) cannot
         # measure its strain: it goes passive (d = 0: no stress, no stiffness of its own) and
-        # moves with the forces of the nodes that still see it, instead of turning the
-        # lifted directions of A⁻¹ into a stiffness the time step cannot resolve.
-        passive = np.flatnonzero(mask & (self.rank < 3))
-        if len(passive):
-            starts, stops = self.offsets[passive], self.offsets[passive + 1]
-            for a, b in zip(starts, stops, strict=True):
-                self.d[a:b] = 0.0
-            self.d_sum[passive] = 0.0
+        # moves with the forces of the nodes that still see it.
+        # A node cut so that its visible neighbours barely span a direction would be far
+        # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its d_ij are
+        # scaled so it is never more than STIFFNESS_CAP times as stiff as uncut, which keeps
+        # the step stable until resampling (paper §4) gives it neighbours again.
+        inverse_trace = np.trace(self.A_inv, axis1=1, axis2=2)
+        if self.stiffness_ref is None:
+            self.stiffness_ref = inverse_trace.copy()
+        ratio = np.divide(inverse_trace, self.stiffness_ref,
+                          out=np.ones_like(inverse_trace), where=self.stiffness_ref > 0)
+        scale = np.where(mask & (ratio > STIFFNESS_CAP),
+                         np.sqrt(STIFFNESS_CAP / np.maximum(ratio, 1e-300)), 1.0)
+        scale[mask & (self.rank < 3)] = 0.0
+        for i in np.flatnonzero(scale < 1.0):
+            self.d[self.offsets[i]:self.offsets[i + 1]] *= scale[i]
+            self.d_sum[i] *= scale[i]
 
 
 def build_neighborhood(rest_position: np.ndarray, support_radius: np.ndarray,

@@ -1,0 +1,196 @@
+"""Fracture as a whole (paper §3): cracks that grow, split at the surface and cut a body
+into fragments with closed surfaces; topology events; conservation through fracture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phyxel import Simulation
+from phyxel.fracture.front import CrackFront
+from phyxel.fracture.surface import CrackSet
+from phyxel.fracture.topology import contracted, merge_ends
+from phyxel.mls.transparency import transparent_weights
+from phyxel.scene import Scene
+
+pytestmark = pytest.mark.slow
+
+
+def _bar_scene(notch_center, notch_radius, pull=0.05, frames=30) -> Scene:
+    return Scene.from_dict({
+        "name": "pulled_bar",
+        "simulation": {"frames": frames, "fps": 100, "gravity": [0, 0, 0], "crack_samples": 0},
+        "materials": {"glass": {"density": 1000.0, "young": 1.0e5, "poisson": 0.3,
+                                "damping": 0.002, "fracture_threshold": 6000.0}},
+        "bodies": [{"name": "bar", "material": "glass",
+                    "shape": {"kind": "box", "size": [0.36, 0.12, 0.12]},
+                    "resolution": 5, "surfels": 5000}],
+        "notches": [{"body": "bar", "center": list(notch_center), "normal": [1, 0, 0],
+                     "radius": notch_radius}],
+        "constraints": [
+            {"kind": "moving", "body": "bar", "velocity": [-pull, 0, 0],
+             "region": {"min": [-0.3, -0.2, -0.2], "max": [-0.13, 0.2, 0.2]}},
+            {"kind": "moving", "body": "bar", "velocity": [pull, 0, 0],
+             "region": {"min": [0.13, -0.2, -0.2], "max": [0.3, 0.2, 0.2]}},
+        ],
+    })
+
+
+@pytest.fixture(scope="module")
+def penny_bar():
+    """A bar with an interior penny-shaped crack, pulled slowly by its ends until it has
+    broken (and two frames more): the states along the way."""
+    sim = Simulation(_bar_scene((0.0, 0.0, 0.0), 0.035))
+    states = {"start_closed": [f.closed for f in sim.crack_fronts],
+              "start_mass": sim.nodes.mass.sum()}
+    w = sim._world
+    after = None
+    for frame in range(sim.model.frames):
+        for _ in range(sim.model.substeps):
+            sim.step()
+            if "partial" not in states and w.fronts and not w.fronts[0].closed:
+                nbr = sim.neighborhood
+                states["partial"] = ((nbr.transparency_weight > 0)
+                                     & (nbr.transparency_weight < nbr.weight)).sum()
+                states["open_ends"] = [f.nodes[[0, -1]] for f in w.fronts if not f.closed]
+        if after is None and sim.fragments().max() >= 1:
+            after = frame + 2
+        if after is not None and frame >= after:
+            break
+    states["sim"] = sim
+    return states
+
+
+def test_an_interior_crack_becomes_a_surface_crack_by_splitting(penny_bar):
+    assert penny_bar["start_closed"] == [True]
+    sim = penny_bar["sim"]
+    assert sim._world.fracture_events.splits >= 1
+    geometry = sim.model.bodies[0]
+    ends = np.concatenate(penny_bar["open_ends"])
+    snap = float(sim.model.surfel_spacing[0])
+    np.testing.assert_allclose(geometry.signed_distance(ends), 0.0, atol=1e-3 * snap)
+
+
+def test_a_pulled_bar_ends_as_two_fragments_with_closed_surfaces(penny_bar):
+    sim = penny_bar["sim"]
+    labels = sim.fragments()
+    assert labels.max() + 1 == 2
+    sizes = np.bincount(labels)
+    assert sizes.min() > 0.3 * sizes.max()  # two halves, not a chip
+    w = sim._world
+    surfels = w.surfels
+    # each surfel belongs to the fragment of the node that weighs most in its embedding
+    emb = w.embedding
+    owner = np.empty(surfels.count, np.int64)
+    for s in range(surfels.count):
+        a, b = emb.offsets[s], emb.offsets[s + 1]
+        owner[s] = labels[emb.indices[a + np.argmax(emb.weight[a:b])]]
+    rng = np.random.default_rng(0)
+    X = sim.nodes.rest_position
+    for fragment in (0, 1):
+        mine = owner == fragment
+        c, n, r = surfels.rest_position[mine], surfels.rest_normal[mine], surfels.radius[mine]
+        starts = X[rng.choice(np.flatnonzero(labels == fragment), 12, replace=False)]
+        for origin in starts:
+            for direction in rng.normal(size=(24, 3)):
+                direction /= np.linalg.norm(direction)
+                denom = n @ direction
+                t = np.einsum("ij,ij->i", c - origin, n) / np.where(denom == 0, 1e-300, denom)
+                hit = origin + t[:, None] * direction
+                inside_disc = np.linalg.norm(hit - c, axis=1) <= r
+                assert np.any((t > 0) & inside_disc), \
+                    f"a ray from inside fragment {fragment} escapes through a hole"
+
+
+def test_pairs_across_the_finished_crack_are_cut_and_were_partly_weighted_near_the_front(
+        penny_bar):
+    assert penny_bar["partial"] > 0  # while the front ran, pairs near it were partly coupled
+    sim = penny_bar["sim"]
+    w = sim._world
+    nbr = sim.neighborhood
+    X = sim.nodes.rest_position
+    growing = {f.crack for f in w.fronts}  # (small cracks elsewhere may have arrested)
+    finished = [c for c in range(len(w.crack_surfaces)) if c not in growing]
+    assert 0 in finished  # the penny crack ran through
+    surfaces = w.crack_surfaces
+    triangles = np.concatenate([surfaces[c].triangles for c in finished])
+    owner = np.concatenate([np.full(len(surfaces[c].triangles), c) for c in finished])
+    cracks = CrackSet(surfaces, triangles, owner)
+    crossing = transparent_weights(cracks, nbr.offsets, nbr.indices, X, X,
+                                   sim.nodes.support_radius[nbr.sources()],
+                                   sim.nodes.support_radius, np.ones(nbr.pair_count)) < 1.0
+    assert crossing.sum() > 50
+    assert np.all(nbr.transparency_weight[crossing] == 0.0)
+    labels = sim.fragments()
+    live = nbr.transparency_weight > 0
+    assert np.all(labels[nbr.sources()[live]] == labels[nbr.indices[live]])
+
+
+def test_mass_is_unchanged_by_fracture(penny_bar):
+    assert penny_bar["sim"].nodes.mass.sum() == penny_bar["start_mass"]
+
+
+def test_momentum_is_conserved_through_fracture():
+    """A free ball cut by a growing crack (an explosion starts it; no gravity, no ground):
+    Σ m v stays what the explosion made it, to round-off."""
+    scene = Scene.from_dict({
+        "name": "free_ball",
+        "simulation": {"frames": 4, "fps": 100, "gravity": [0, 0, 0]},
+        "materials": {"stone": {"density": 2000.0, "young": 3.0e5, "poisson": 0.25,
+                                "fracture_threshold": 3000.0}},
+        "bodies": [{"name": "ball", "material": "stone",
+                    "shape": {"kind": "sphere", "radius": 0.1}, "resolution": 4,
+                    "surfels": 3000, "velocity": [0.3, 0.0, -0.2]}],
+        "forces": [{"kind": "explosion", "center": [0.02, 0.0, 0.0], "strength": 1.5,
+                    "radius": 0.3, "time": 0.0}],
+    })
+    sim = Simulation(scene)
+    sim.step()
+    nodes = sim.nodes
+    momentum = (nodes.mass[:, None] * nodes.velocity).sum(0)
+    scale = float((nodes.mass * np.linalg.norm(nodes.velocity, axis=1)).sum())
+    sim.advance(0.04)
+    assert sim._world.fracture_events.initiated >= 1
+    drift = np.abs((nodes.mass[:, None] * nodes.velocity).sum(0) - momentum).max()
+    assert drift < 1e-12 * scale
+
+
+def _open(nodes, crack=0, direction=None):
+    nodes = np.asarray(nodes, float)
+    front = CrackFront(nodes, closed=False, crack=crack)
+    front.direction[:] = [0.0, -1.0, 0.0] if direction is None else direction
+    return front
+
+
+def test_two_surface_cracks_whose_end_nodes_meet_merge_into_one():
+    """§3.3 merging: end nodes closer than d that approach each other join at their mean."""
+    left = _open([[-0.3, 0, 0], [-0.2, -0.05, 0], [-0.001, 0, 0]], crack=0)
+    right = _open([[0.002, 0, 0], [0.2, -0.05, 0], [0.3, 0, 0]], crack=1)
+    left.direction[-1] = [1.0, 0.0, 0.0]   # the two ends run towards each other
+    right.direction[0] = [-1.0, 0.0, 0.0]
+    joined = []
+    fronts, merges = merge_ends([left, right], 0.01, lambda keep, drop: joined.append(
+        (keep, drop)))
+    assert merges == 1 and len(fronts) == 1 and joined == [(0, 1)]
+    merged = fronts[0]
+    assert merged.count == 5 and not merged.closed
+    np.testing.assert_allclose(merged.nodes[2], [0.0005, 0, 0])
+    # ends that move apart (just split from one surface point) stay apart
+    left.direction[-1], right.direction[0] = [-1.0, 0, 0], [1.0, 0, 0]
+    assert merge_ends([left, right], 0.01, lambda *a: None)[1] == 0
+
+
+def test_a_front_whose_ends_meet_closes_into_a_loop():
+    angles = np.linspace(0.1, 2 * np.pi - 0.1, 12)
+    ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(12)], axis=1) * 0.05
+    front = _open(ring)
+    front.direction[0] = [0.0, -1.0, 0.0]   # both ends run towards the gap
+    front.direction[-1] = [0.0, 1.0, 0.0]
+    fronts, merges = merge_ends([front], 0.02, lambda *a: None)
+    assert merges == 1 and fronts[0].closed and fronts[0].count == 11
+
+
+def test_a_front_that_shrinks_to_a_point_terminates():
+    tiny = _open([[0, 0, 0], [0.001, 0.001, 0], [0.002, 0, 0]])
+    assert contracted(tiny, 0.005)
+    assert not contracted(_open([[0, 0, 0], [0.01, 0.01, 0], [0.02, 0, 0]]), 0.005)
