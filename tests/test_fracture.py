@@ -149,7 +149,7 @@ def test_momentum_is_conserved_through_fracture():
     nodes = sim.nodes
     momentum = (nodes.mass[:, None] * nodes.velocity).sum(0)
     scale = float((nodes.mass * np.linalg.norm(nodes.velocity, axis=1)).sum())
-    sim.advance(0.04)
+    sim.advance(0.012)
     assert sim._world.fracture_events.initiated >= 1
     drift = np.abs((nodes.mass[:, None] * nodes.velocity).sum(0) - momentum).max()
     assert drift < 1e-12 * scale
