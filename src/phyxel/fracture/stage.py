@@ -290,7 +290,7 @@ def _fill_faces(world, surface: CrackSurface, sheet: int, body: int) -> None:
     points = points[np.sort(unique)]
     front = CrackFront(points, closed=False, crack=len(world.crack_surfaces) - 1)
     front.travel[:] = np.inf  # no direction: the surfels take the notch plane's normal
-    emit_surfels(world, front, spacing, surface.normal)
+    emit_surfels(world, [front], [spacing], [surface.normal])
 
 
 # --- adaptation of the discretisation -------------------------------------------------------
@@ -302,7 +302,10 @@ def _adapt(world, work: _StepWork) -> None:
     nodes, surfels = world.nodes, world.surfels
     swept = work.swept(world)
     centres = np.concatenate([t.mean(axis=1) for t in work.triangles] + work.points)
-    radius = float(nodes.support_radius.max()) + swept.reach
+    # one query point per cell of half a support radius (the changes are dense and local)
+    cell = 0.5 * float(nodes.support_radius.max())
+    centres = (np.unique(np.floor(centres / cell), axis=0) + 0.5) * cell
+    radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
     near_rows = np.unique(np.concatenate(
         [np.asarray(h, np.int64) for h in world.rest_tree.query_ball_point(centres, r=radius)]
         + [np.zeros(0, np.int64)]))
@@ -314,6 +317,5 @@ def _adapt(world, work: _StepWork) -> None:
     rows = world.surfel_index.query_ball(surfels.rest_position, centres, radius)
     cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)
-    for front in world.fronts:
-        surface = world.crack_surfaces[front.crack]
-        emit_surfels(world, front, _radius(world, front), surface.normal)
+    emit_surfels(world, world.fronts, [_radius(world, f) for f in world.fronts],
+                 [world.crack_surfaces[f.crack].normal for f in world.fronts])

@@ -30,13 +30,11 @@ def visibility_points(surfels, rows: np.ndarray) -> np.ndarray:
     return surfels.rest_position[rows] + offset[:, None] * surfels.rest_normal[rows]
 
 
-def emit_surfels(world, front: CrackFront, radius: float, reference_normal: np.ndarray) -> int:
-    """Emit surfel pairs at the crack nodes that travelled at least ``radius`` [m]; their
-    normals are the front's local plane normal t × d, oriented along the crack's
-    ``reference_normal`` for the + sheet. Returns the number of surfels added."""
+def _pairs(world, front: CrackFront, radius: float, reference_normal: np.ndarray):
+    """Positions, normals, sheets and body of the surfel pairs one front emits now."""
     emit = front.travel >= radius
     if not emit.any():
-        return 0
+        return None
     t = tangents(front.nodes, front.closed)[emit]
     normal = np.cross(t, front.direction[emit])
     length = np.linalg.norm(normal, axis=1)
@@ -46,18 +44,32 @@ def emit_surfels(world, front: CrackFront, radius: float, reference_normal: np.n
     normal[normal @ reference_normal < 0] *= -1.0
     points = front.nodes[emit]
     sheet = world.crack_sheets[front.crack]
-    body = world.sheets[sheet].body
-    positions = np.concatenate([points, points])
-    normals = np.concatenate([normal, -normal])
+    front.travel[emit] = 0.0
+    return (np.concatenate([points, points]), np.concatenate([normal, -normal]),
+            np.repeat([sheet, sheet + 1], len(points)), world.sheets[sheet].body)
+
+
+def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> int:
+    """Emit surfel pairs at the crack nodes that travelled at least their front's surfel
+    radius [m] since their last pair; the normals are the front's local plane normal t × d,
+    oriented along the crack's reference normal for the + sheet. All fronts are appended in
+    one go. Returns the number of surfels added."""
+    parts = [(p, r) for f, r, n in zip(fronts, radii, reference_normals, strict=True)
+             if (p := _pairs(world, f, r, n)) is not None]
+    if not parts:
+        return 0
+    positions = np.concatenate([p[0] for p, _ in parts])
+    normals = np.concatenate([p[1] for p, _ in parts])
+    sheets = np.concatenate([p[2] for p, _ in parts])
+    bodies = np.concatenate([np.full(len(p[0]), p[3]) for p, _ in parts])
+    radius = np.concatenate([np.full(len(p[0]), r) for p, r in parts])
     count = len(positions)
-    rows = world.surfels.append(rest_position=positions, rest_normal=normals,
-                                radius=np.full(count, radius),
-                                sheet=np.repeat([sheet, sheet + 1], len(points)),
-                                kind=np.full(count, SHEET_FRACTURE), body=np.full(count, body))
+    rows = world.surfels.append(rest_position=positions, rest_normal=normals, radius=radius,
+                                sheet=sheets, kind=np.full(count, SHEET_FRACTURE), body=bodies)
     nodes = world.nodes
     probe = visibility_points(world.surfels, rows)
-    more = build_embedding(probe, np.full(count, body), nodes.rest_position,
-                           nodes.support_radius, nodes.body)
+    more = build_embedding(probe, bodies, nodes.rest_position, nodes.support_radius,
+                           nodes.body)
     # its own crack: the nodes on the surfel's side of the local plane; the other cracks:
     # what the nearest node on that side sees
     source = more.source()
@@ -75,5 +87,4 @@ def emit_surfels(world, front: CrackFront, radius: float, reference_normal: np.n
     normalise(more, np.arange(count))
     world.embedding = append_embedding(world.embedding, more)
     world.surfel_cuts.extend(len(more.indices))
-    front.travel[emit] = 0.0
     return count
