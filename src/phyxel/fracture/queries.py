@@ -3,8 +3,8 @@
 The original boundary is static in rest space: its signed distance gives the inside test of
 crack nodes, the projection of end nodes back onto the surface they started on (Pauly et
 al. 2005, §3.2; we project along the distance gradient instead of Alexa and Adamson's MLS
-projection, since the exact distance is available), and the crossing point of a front edge
-with the surface (§3.3). Other cracks' swept triangles answer the same queries exactly.
+projection, since the exact distance is available). Other cracks' swept triangles answer
+the crossing and projection queries exactly.
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ import numpy as np
 from phyxel.fracture import _kernels
 from phyxel.fracture.surface import CrackSet
 
-__all__ = ["boundary_gradient", "project_to_boundary", "boundary_crossing",
-           "crack_crossings", "project_to_crack"]
+__all__ = ["boundary_gradient", "project_to_boundary", "crack_crossings", "project_to_crack"]
 
 
 def boundary_gradient(geometry, points: np.ndarray, step: float) -> np.ndarray:
@@ -42,18 +41,6 @@ def project_to_boundary(geometry, points: np.ndarray, step: float,
             break
         x -= phi[:, None] * boundary_gradient(geometry, x, step)
     return x
-
-
-def boundary_crossing(geometry, inside: np.ndarray, outside: np.ndarray,
-                      iterations: int = 40) -> np.ndarray:
-    """(m, 3) surface points between inside (φ < 0) and outside points, by bisection."""
-    a = np.array(inside, float).reshape(-1, 3)
-    b = np.array(outside, float).reshape(-1, 3)
-    for _ in range(iterations):
-        mid = 0.5 * (a + b)
-        into = geometry.signed_distance(mid) < 0.0
-        a[into], b[~into] = mid[into], mid[~into]
-    return 0.5 * (a + b)
 
 
 def crack_crossings(cracks: CrackSet, start: np.ndarray, end: np.ndarray,

@@ -102,9 +102,7 @@ def _all_cracks(world) -> CrackSet:
 def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     model, nodes = world.model, world.nodes
     fronts = world.fronts
-    points = np.concatenate([f.nodes for f in fronts])
-    stress, nearest = _front_stress(world)
-    _, closest = world.rest_tree.query(points)
+    stress, nearest, closest = _front_stress(world)
     nearest = np.where(nearest >= 0, nearest, closest)
     base = model.fracture_threshold[nodes.material[nearest]]
     spacing = nodes.spacing[closest]
@@ -152,22 +150,26 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     _set_fronts(world)
 
 
-def _front_stress(world) -> tuple[np.ndarray, np.ndarray]:
+def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stress at every crack node from the nodes visible to it (§3.2), measured a little
     ahead of the node (AHEAD local node spacings, along its last propagation direction):
     the stress ahead of a tip governs its growth, while the faces just behind it are
-    relaxed."""
+    relaxed. Returns the stress (k, 6), the node nearest each probe (−1: none covers it)
+    and the node nearest each crack node."""
     nodes = world.nodes
-    probes = []
+    probes, nearest = [], []
     for f in world.fronts:
         has = np.linalg.norm(f.direction, axis=1) > 0
         away = np.where(has[:, None], f.direction, f.nodes - f.nodes.mean(axis=0))
         length = np.linalg.norm(away, axis=1, keepdims=True)
         away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
         _, closest = world.rest_tree.query(f.nodes)
+        nearest.append(closest)
         probes.append(f.nodes + AHEAD * nodes.spacing[closest, None] * away)
-    return sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
-                         nodes.support_radius, world.buffers.stress, np.concatenate(probes))
+    stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
+                                   nodes.support_radius, world.buffers.stress,
+                                   np.concatenate(probes))
+    return stress, anchor, np.concatenate(nearest)
 
 
 def _sweep(world, move, snap: float, work: _StepWork) -> bool:

@@ -77,11 +77,6 @@ class CrackSet:
             initial=0.0))
         self.tree = cKDTree(centroid) if len(centroid) else None
 
-    def without(self, surfaces: list[CrackSurface], crack: int) -> CrackSet:
-        """The same fronts, with the triangles of every crack but ``crack``."""
-        keep = self.crack != crack
-        return CrackSet(surfaces, self.triangles[keep], self.crack[keep])
-
     def __len__(self) -> int:
         return len(self.triangles)
 
