@@ -87,12 +87,18 @@ class CrackSet:
         m = len(points)
         if self.tree is None or m == 0:
             return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
-        found = self.tree.query_ball_point(points, r=np.asarray(radius) + self.reach)
-        counts = np.array([len(f) for f in found], np.int64)
+        reach = np.broadcast_to(np.asarray(radius, float), (m,)) + self.reach
+        # all (triangle, point) pairs within the largest reach, found in C, then each point's
+        # own reach applied and the pairs sorted by point into CSR
+        pairs = self.tree.sparse_distance_matrix(cKDTree(points), float(reach.max()),
+                                                 output_type="ndarray")
+        pairs = pairs[pairs["v"] <= reach[pairs["j"]]]
+        order = np.lexsort((pairs["i"], pairs["j"]))
+        point, triangle = pairs["j"][order], pairs["i"][order]
+        counts = np.bincount(point, minlength=m).astype(np.int64)
         offsets = np.zeros(m + 1, np.int64)
         np.cumsum(counts, out=offsets[1:])
-        flat = np.concatenate([np.asarray(f, np.int64) for f in found])
-        return offsets, flat.astype(np.int64), counts > 0
+        return offsets, triangle.astype(np.int64), counts > 0
 
 
 def planar_cut(point, normal, half_size: float, front=None) -> CrackSurface:
