@@ -57,7 +57,11 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     points, normals, lams, owners = [], [], [], []
     rows = _over(S, threshold)
     if len(rows):
-        lam, v = principal_stress(S[rows])
+        # a node's own stress is noisy where the sampling is one-sided (edges, corners): it
+        # starts a crack only if the stress averaged over the nodes it sees agrees (§3.2)
+        smoothed, _ = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
+                                    nodes.support_radius, S, nodes.rest_position[rows])
+        lam, v = principal_stress(smoothed)
         over = lam > threshold[rows]
         points.append(nodes.rest_position[rows[over]])
         normals.append(v[over])
