@@ -807,20 +807,14 @@ def _reference_problems(scene: "Scene") -> list[tuple[tuple[str | int, ...], str
                 )
                 problems.append((("bodies", index, "shape", "path"), missing))
     bodies = list(first)
-    for index, constraint in enumerate(scene.constraints):
-        if constraint.body not in first:
-            unknown = (
-                f"unknown body {constraint.body!r}; defined bodies: {_names(bodies)}"
-                f"{_did_you_mean(constraint.body, bodies)}"
-            )
-            problems.append((("constraints", index, "body"), unknown))
-    for index, notch in enumerate(scene.notches):
-        if notch.body not in first:
-            unknown = (
-                f"unknown body {notch.body!r}; defined bodies: {_names(bodies)}"
-                f"{_did_you_mean(notch.body, bodies)}"
-            )
-            problems.append((("notches", index, "body"), unknown))
+    for table, entries in (("constraints", scene.constraints), ("notches", scene.notches)):
+        for index, entry in enumerate(entries):
+            if entry.body not in first:
+                unknown = (
+                    f"unknown body {entry.body!r}; defined bodies: {_names(bodies)}"
+                    f"{_did_you_mean(entry.body, bodies)}"
+                )
+                problems.append(((table, index, "body"), unknown))
     return problems
 
 
