@@ -140,10 +140,11 @@ def test_obstacle_forces_match_numpy():
     geo = np.array([[0, -0.2, 0, *normal, 0], [0.3, 0.3, 0, 0, 0, 0, 0.4],
                     [-0.5, 0.4, 0.2, 0.3, 0.2, 0.25, 0]])
     friction = np.array([0.5, 0.3, 0.0])
+    obstacle_velocity = rng.normal(size=(3, 3))
     k, c, dt = 1e4, 20.0, 1e-3
     out = np.zeros((n, 3))
     contact_kernels.obstacle_forces(x - 0.1, np.full_like(x, 0.1), v, mass, radius,
-                                    np.full(n, -1, np.int32), kinds, geo,
+                                    np.full(n, -1, np.int32), kinds, geo, obstacle_velocity,
                                     friction, k, c, dt, out)
 
     def sdf(o, p):
@@ -169,9 +170,10 @@ def test_obstacle_forces_match_numpy():
             phi -= radius[i]
             if phi >= 0:
                 continue
-            vn = v[i] @ nn
+            w = v[i] - obstacle_velocity[o]
+            vn = w @ nn
             fn = max(mass[i] * (-k * phi - c * min(vn, 0.0)), 0.0)
-            vt = v[i] - vn * nn
+            vt = w - vn * nn
             ft = min(friction[o] * fn, mass[i] * np.linalg.norm(vt) / dt)
             expected[i] += fn * nn - ft * vt / max(np.linalg.norm(vt), 1e-300)
     assert (np.abs(expected).sum(1) > 0).sum() > 20

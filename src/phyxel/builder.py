@@ -64,6 +64,7 @@ class World:
     crack_set: tuple | None = None
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None
+    contact: object = None
 
     def __post_init__(self):
         if self.pair_cuts is None:
@@ -191,7 +192,8 @@ def build_world(scene) -> World:
     wave = float(np.sqrt((params[:, mech.LAMBDA] + 2 * params[:, mech.MU]
                           + params[:, mech.VOLUME_STIFFNESS]) / density).max())
     prescribed = max([float(np.linalg.norm(nodes.velocity, axis=1).max(initial=0.0))]
-                     + [abs(e.strength) for e in explosions])
+                     + [abs(e.strength) for e in explosions]
+                     + [float(np.linalg.norm(o.velocity)) for o in scene.obstacles])
     model = Model(
         name=scene.name, material_names=material_names, material_params=params,
         density=density, gravity=np.asarray(scene.simulation.gravity, float),
@@ -207,6 +209,9 @@ def build_world(scene) -> World:
         bodies=tuple(s.geometry for s in samples),
         surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
         crack_samples=scene.simulation.crack_samples,
+        contact_friction=scene.simulation.contact_friction,
+        self_contact=scene.simulation.self_contact,
+        rigid_fragment_nodes=scene.simulation.rigid_fragment_nodes,
     )
     nodes.threshold[:] = _initiation_thresholds(model, nodes, nbr)
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,

@@ -51,7 +51,9 @@ class Model:
     fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
     surfel_spacing : (b,) mean boundary surfel radius per body [m];
-    crack_samples : random points per step tested for crack initiation.
+    crack_samples : random points per step tested for crack initiation;
+    contact_friction : Coulomb coefficient between parts; self_contact : far-apart parts of
+    one piece collide too; rigid_fragment_nodes : pieces with fewer nodes move rigidly (0: off).
     """
 
     name: str
@@ -78,6 +80,9 @@ class Model:
     bodies: tuple[BodyGeometry, ...]
     surfel_spacing: np.ndarray
     crack_samples: int = 0
+    contact_friction: float = 0.5
+    self_contact: bool = False
+    rigid_fragment_nodes: int = 8
 
     @property
     def frame_time(self) -> float:

@@ -242,6 +242,21 @@ class SimulationSettings(_Strict):
         description="Random surface and interior points per step where the stress is tested "
         "for crack initiation, besides every node (Pauly et al. 2005, §3.2), >= 0.",
     )
+    contact_friction: NonNegative = Field(
+        0.5,
+        description="Coulomb friction coefficient between parts that touch (fragments, "
+        "bodies), >= 0.",
+    )
+    self_contact: bool = Field(
+        False,
+        description="Also let far-apart parts of one connected piece collide (a bar folded "
+        "onto itself); costs a contact search every step even for a single piece.",
+    )
+    rigid_fragment_nodes: Annotated[int, _Range(lo=0)] = Field(
+        8,
+        description="Pieces with fewer nodes than this move as rigid bodies (Pauly et al. "
+        "2005, §6), >= 0; 0 = never.",
+    )
     stabilization: Annotated[float, _Range(lo=0)] = Field(
         0.1,
         description="Strength of the zero-energy-mode (hourglass) stabilization, >= 0, "
@@ -463,8 +478,22 @@ class Constraint(_Strict):
         return self
 
 
-class PlaneObstacle(_Strict):
-    """Infinite static plane; the solid side is opposite the normal."""
+class _Moving(_Strict):
+    """Prescribed (kinematic) motion of an obstacle: it moves at `velocity` until
+    `stop_time`, then stays where it is."""
+
+    velocity: Vec3 = Field(
+        (0.0, 0.0, 0.0),
+        description="Velocity [m/s] of the obstacle's prescribed motion (a projectile, a "
+        "press); 0 = static.",
+    )
+    stop_time: NonNegative | None = Field(
+        None, description="Time [s] at which a moving obstacle stops (>= 0); absent = never."
+    )
+
+
+class PlaneObstacle(_Moving):
+    """Infinite plane; the solid side is opposite the normal."""
 
     kind: Literal["plane"] = "plane"
     point: Vec3 = Field((0.0, 0.0, 0.0), description="A point on the plane [m].")
@@ -484,8 +513,8 @@ class PlaneObstacle(_Strict):
         return (normal[0] / length, normal[1] / length, normal[2] / length)
 
 
-class SphereObstacle(_Strict):
-    """Static solid sphere."""
+class SphereObstacle(_Moving):
+    """Solid sphere, static or moving (a projectile: `velocity`)."""
 
     kind: Literal["sphere"] = "sphere"
     center: Vec3 = Field(description="Centre [m].")
@@ -493,8 +522,8 @@ class SphereObstacle(_Strict):
     friction: NonNegative = Field(0.5, description="Coulomb friction coefficient, >= 0.")
 
 
-class BoxObstacle(_Strict):
-    """Static solid axis-aligned box."""
+class BoxObstacle(_Moving):
+    """Solid axis-aligned box, static or moving (a press: `velocity`, `stop_time`)."""
 
     kind: Literal["box"] = "box"
     center: Vec3 = Field(description="Centre [m].")
@@ -503,7 +532,7 @@ class BoxObstacle(_Strict):
 
 
 Obstacle = Annotated[PlaneObstacle | SphereObstacle | BoxObstacle, Field(discriminator="kind")]
-"""A static collider, chosen by ``kind``: plane | sphere | box."""
+"""A collider, chosen by ``kind``: plane | sphere | box; static or moving."""
 
 
 class ExplosionForce(_Strict):

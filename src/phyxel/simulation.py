@@ -2,11 +2,11 @@
 
 One time step is kick–drift–kick leap-frog around the force stages:
 
-1. contact — penalty forces against obstacles (§5)
+1. contact — penalty forces against obstacles and between parts that touch (§5)
 2. strain and stress — MLS displacement gradient, Green strain, plastic flow, stress, forces (§2)
 3. fracture — initiate, propagate and split/merge/terminate crack fronts, sample fracture
    surfaces, adapt the shape functions by the transparency method (§3)
-4. integrate — leap-frog (§5)
+4. integrate — leap-frog (§5); small fragments move as rigid bodies (§6)
 
 Dynamic resampling (§4) slots in between stages 3 and 4.
 """
@@ -19,11 +19,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from phyxel.builder import World, build_world
-from phyxel.contact.obstacles import obstacle_forces
+from phyxel.contact.rigid import node_motion, rigid_kick, rigid_kick_drift
+from phyxel.contact.stage import contact_stage
+from phyxel.contact.topology import current_topology
 from phyxel.fracture.stage import add_notch, can_fracture, fracture_stage
 from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.fracture.surfels import visibility_points
@@ -218,8 +218,7 @@ class Simulation:
     # --- the pipeline -------------------------------------------------------------------
     def _update_forces(self, update_plastic: bool = False) -> None:
         w = self._world
-        w.contact_force[:] = 0.0
-        obstacle_forces(w.nodes, self.model.obstacles, self.model.time_step, w.contact_force)
+        contact_stage(w)
         compute_internal_forces(w.nodes, w.neighborhood, self.model.material_params, w.buffers,
                                 self.model.time_step, update_plastic)
 
@@ -228,14 +227,17 @@ class Simulation:
         w, model = self._world, self.model
         half = 0.5 * model.time_step
         self._fire_explosions()
-        kick_drift(w.nodes, w.buffers.force, w.contact_force, model.gravity, model.time_step)
+        rigid_kick_drift(w, model.time_step)
+        kick_drift(w.nodes, w.buffers.force, w.contact_force, model.gravity, model.time_step,
+                   node_motion(w))
         w.time += model.time_step
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)
         self._update_forces(update_plastic=True)
         if self._fracturing:
             fracture_stage(w, model.time_step)
-        kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
+        kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half, node_motion(w))
+        rigid_kick(w, half)
 
     def _fire_explosions(self) -> None:
         w = self._world
@@ -281,14 +283,13 @@ class Simulation:
 
     def fragments(self) -> np.ndarray:
         """(n,) int label per node: connected components of the node graph over ω' > 0."""
-        nbr = self._world.neighborhood
-        n = self.nodes.count
-        live = nbr.transparency_weight > 0
-        graph = coo_matrix((np.ones(int(live.sum()), np.int8),
-                            (nbr.sources()[live], nbr.indices[live])), shape=(n, n))
-        _, labels = connected_components(graph, directed=True, connection="weak")
-        self._world.nodes.fragment[:] = labels
-        return labels
+        return current_topology(self._world).labels.copy()
+
+    def rigid_fragments(self) -> list[np.ndarray]:
+        """The node indices of each fragment that moves rigidly (paper §6)."""
+        top = current_topology(self._world)
+        return [top.rigid_members[a:b].copy()
+                for a, b in zip(top.rigid_offsets[:-1], top.rigid_offsets[1:], strict=True)]
 
     def check_health(self, frame: int | None = None) -> None:
         """Raise SimulationBlowUp if the state is non-finite or runs away."""

@@ -1,4 +1,7 @@
-"""Static obstacles (plane, sphere, box) and their penalty contact forces.
+"""Obstacles (plane, sphere, box), static or moving, and their penalty contact forces.
+
+A moving obstacle is kinematic: its prescribed motion is x(t) = x(0) + v min(t, t_stop), a
+projectile or a press; nodes feel it through the relative velocity (damping, friction).
 
 Penalty contact after O'Brien and Hodgins 1999 as used by Pauly et al. 2005, §5. The spring is
 set from the time step (ω_c = 0.3/Δt per unit mass) so contact never limits stability and the
@@ -24,19 +27,43 @@ CONTACT_DAMPING_RATIO = 0.2
 
 @dataclass(frozen=True)
 class ObstacleSet:
-    """Obstacle table: kind (m,) int32, geometry (m, 7) float64, friction (m,) float64."""
+    """Obstacle table: kind (m,) int32, geometry (m, 7) float64 at t = 0, friction (m,)
+    float64, velocity (m, 3) float64 [m/s], stop_time (m,) float64 [s] (inf: never stops)."""
 
     kind: np.ndarray
     geometry: np.ndarray
     friction: np.ndarray
+    velocity: np.ndarray = None
+    stop_time: np.ndarray = None
+
+    def __post_init__(self):
+        if self.velocity is None:
+            object.__setattr__(self, "velocity", np.zeros((len(self.kind), 3)))
+        if self.stop_time is None:
+            object.__setattr__(self, "stop_time", np.full(len(self.kind), np.inf))
 
     @property
     def count(self) -> int:
         return len(self.kind)
 
+    @property
+    def moving(self) -> bool:
+        return bool(np.any(self.velocity != 0.0))
+
+    def at(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """Geometry (m, 7) and velocity (m, 3) [m/s] at ``time`` [s]: the point or centre
+        moved by v min(t, t_stop); a stopped obstacle has velocity 0."""
+        if not self.moving:
+            return self.geometry, self.velocity
+        geometry = self.geometry.copy()
+        travel = np.minimum(time, self.stop_time)[:, None] * self.velocity
+        geometry[:, :3] += travel
+        velocity = np.where((time < self.stop_time)[:, None], self.velocity, 0.0)
+        return geometry, velocity
+
     @classmethod
     def from_scene(cls, obstacles) -> ObstacleSet:
-        kinds, rows, friction = [], [], []
+        kinds, rows, friction, velocity, stop = [], [], [], [], []
         for obs in obstacles:
             row = np.zeros(7)
             if obs.kind == "plane":
@@ -51,18 +78,24 @@ class ObstacleSet:
                 row[:3], row[3:6] = obs.center, 0.5 * np.asarray(obs.size, float)
             rows.append(row)
             friction.append(obs.friction)
+            velocity.append(obs.velocity)
+            stop.append(np.inf if obs.stop_time is None else obs.stop_time)
         return cls(np.asarray(kinds, np.int32), np.asarray(rows, float).reshape(-1, 7),
-                   np.asarray(friction, float))
+                   np.asarray(friction, float), np.asarray(velocity, float).reshape(-1, 3),
+                   np.asarray(stop, float))
 
 
-def obstacle_forces(nodes, obstacles: ObstacleSet, dt: float, out_force: np.ndarray) -> None:
-    """Add contact forces of all obstacles to ``out_force`` (n, 3) [N]."""
+def obstacle_forces(nodes, obstacles: ObstacleSet, dt: float, out_force: np.ndarray,
+                    time: float = 0.0) -> None:
+    """Add contact forces of all obstacles, where they are at ``time`` [s], to
+    ``out_force`` (n, 3) [N]."""
     if obstacles.count == 0:
         return
     omega = CONTACT_OMEGA_DT / dt
+    geometry, velocity = obstacles.at(time)
     _kernels.obstacle_forces(
         nodes.rest_position, nodes.displacement, nodes.velocity, nodes.mass,
         nodes.contact_radius, nodes.constraint,
-        obstacles.kind, obstacles.geometry, obstacles.friction, omega * omega,
+        obstacles.kind, geometry, velocity, obstacles.friction, omega * omega,
         2.0 * CONTACT_DAMPING_RATIO * omega, dt, out_force,
     )

@@ -11,10 +11,13 @@ __all__ = ["kick", "drift", "kick_drift"]
 
 
 def kick(nodes, internal_force: np.ndarray, external_force: np.ndarray, gravity: np.ndarray,
-         half_dt: float) -> None:
-    """Half-step velocity update of the free nodes from forces [N] and gravity [m/s²]."""
+         half_dt: float, motion: np.ndarray | None = None) -> None:
+    """Half-step velocity update of the free nodes from forces [N] and gravity [m/s²].
+
+    ``motion`` (n,) int32 replaces ``nodes.constraint`` to also leave out the nodes of rigid
+    fragments (``_kernels.RIGID``)."""
     _kernels.kick(nodes.velocity, internal_force, external_force, nodes.mass, gravity, half_dt,
-                  nodes.constraint)
+                  nodes.constraint if motion is None else motion)
 
 
 def drift(nodes, dt: float) -> None:
@@ -23,7 +26,9 @@ def drift(nodes, dt: float) -> None:
 
 
 def kick_drift(nodes, internal_force: np.ndarray, external_force: np.ndarray,
-               gravity: np.ndarray, dt: float) -> None:
-    """The first half-kick and the drift of a step, fused into one pass over the nodes."""
+               gravity: np.ndarray, dt: float, motion: np.ndarray | None = None) -> None:
+    """The first half-kick and the drift of a step, fused into one pass over the nodes
+    (``motion``: as in :func:`kick`)."""
     _kernels.kick_drift(nodes.displacement, nodes.velocity, internal_force, external_force,
-                        nodes.mass, gravity, 0.5 * dt, dt, nodes.constraint)
+                        nodes.mass, gravity, 0.5 * dt, dt,
+                        nodes.constraint if motion is None else motion)

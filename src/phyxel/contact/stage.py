@@ -1,0 +1,41 @@
+"""The contact stage of a time step (Pauly et al. 2005, Fig. 8, first stage): penalty forces
+against the obstacles (where they are now) and between parts that touch."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from phyxel.contact.fragments import PairBuffers, fragment_forces
+from phyxel.contact.obstacles import obstacle_forces
+from phyxel.contact.topology import Topology, current_topology
+
+__all__ = ["ContactState", "contact_stage"]
+
+
+@dataclass
+class ContactState:
+    """Derived data the contact stage keeps between steps: the parts (``Topology``), the
+    search buffers, the number of contact pairs of the last step."""
+
+    topology: Topology | None = None
+    buffers: PairBuffers = field(default_factory=PairBuffers)
+    pair_count: int = 0
+
+    def allocate(self, candidates: int) -> None:
+        if len(self.buffers.depth) != candidates:
+            self.buffers = PairBuffers.allocate(candidates)
+
+
+def contact_stage(world) -> None:
+    """Set ``world.contact_force`` (n, 3) [N] to the contact forces of this state."""
+    if world.contact_force.shape[0] != world.nodes.count:  # nodes were added
+        world.contact_force = np.zeros((world.nodes.count, 3))
+    out_force = world.contact_force
+    out_force[:] = 0.0
+    model = world.model
+    obstacle_forces(world.nodes, model.obstacles, model.time_step, out_force, world.time)
+    topology = current_topology(world)
+    world.contact.pair_count = fragment_forces(world, topology, world.contact.buffers,
+                                               model.time_step, out_force)

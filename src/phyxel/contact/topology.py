@@ -1,0 +1,159 @@
+"""The parts of a simulation and their surfaces, as the contact stage sees them.
+
+Parts are the connected components of the node graph over pairs with ω' > 0 (DESIGN.md
+"Fragments"): other bodies, and the fragments a crack cut off. A node near the surface of
+its part knows that surface locally as up to three planes (a face, an edge, a corner): the
+rest-space tangent planes of its nearby surfels, boundary or fracture ones, with their depth
+below it. Two parts touch where these surfaces meet, so the node-level gap of
+``_kernels.pair_contacts`` is exact for flat faces whatever the sampling jitter.
+
+Components change only when a pair is cut to ω' = 0 or nodes are added (resampling), so they
+are cached under a cheap key (node, pair, surfel and crack-triangle counts) and recomputed
+only when it changed and the parts did too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from phyxel.contact import _kernels
+from phyxel.integrate._kernels import RIGID
+
+__all__ = ["Topology", "component_labels", "current_topology"]
+
+
+def component_labels(neighborhood, count: int) -> tuple[int, np.ndarray]:
+    """Number of parts and the (n,) int32 part label of every node (connected components
+    of the node graph over pairs with ω' > 0)."""
+    live = neighborhood.transparency_weight > 0
+    graph = coo_matrix((np.ones(int(live.sum()), np.int8),
+                        (neighborhood.sources()[live], neighborhood.indices[live])),
+                       shape=(count, count))
+    parts, labels = connected_components(graph, directed=True, connection="weak")
+    return int(parts), labels.astype(np.int32)
+
+
+@dataclass
+class Topology:
+    """The parts and their surface nodes (derived data; rebuilt when the parts change).
+
+    labels : (n,) int32 part of each node; part_count : number of parts
+    depth : (n, PLANES) float64 depths of the node's surface planes below it [m] (inf: none)
+    rest_normal : (n, PLANES, 3) float64 their unit outward rest normals
+    candidates : (m,) int64 the nodes within one spacing of their surface (contact nodes);
+    candidate_labels : (m,) int32 their parts
+    rigid_offsets, rigid_members : CSR of the rigid fragments' nodes (paper §6)
+    motion : (n,) int32 ``nodes.constraint`` with RIGID at the rigid fragments' nodes
+    """
+
+    key: tuple
+    cut_pairs: int
+    labels: np.ndarray
+    part_count: int
+    depth: np.ndarray | None = None
+    rest_normal: np.ndarray | None = None
+    candidates: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    candidate_labels: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    rigid_offsets: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
+    rigid_members: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    motion: np.ndarray | None = None
+
+    @property
+    def rigid_count(self) -> int:
+        return len(self.rigid_offsets) - 1
+
+
+def _key(world) -> tuple:
+    triangles = sum(len(s.triangles) for s in world.crack_surfaces)
+    return (world.nodes.count, world.neighborhood.pair_count, world.surfels.count,
+            len(world.crack_surfaces), triangles)
+
+
+def current_topology(world) -> Topology:
+    """The world's parts, recomputed if a crack or resampling changed them."""
+    state = world.contact
+    key = _key(world)
+    if state is not None and state.topology.key == key:
+        return state.topology
+    if state is None:
+        from phyxel.contact.stage import ContactState
+
+        state = world.contact = ContactState()
+    cut = int(np.count_nonzero(world.neighborhood.transparency_weight <= 0.0))
+    old = state.topology
+    if (old is not None and old.cut_pairs == cut and len(old.labels) == world.nodes.count
+            and (old.depth is None or old.key[2] == world.surfels.count)):
+        old.key = key
+        return old
+    state.topology = _build(world, key, cut, state)
+    return state.topology
+
+
+def _build(world, key: tuple, cut: int, state) -> Topology:
+    nodes = world.nodes
+    parts, labels = component_labels(world.neighborhood, nodes.count)
+    nodes.fragment[:] = labels
+    top = Topology(key=key, cut_pairs=cut, labels=labels, part_count=parts)
+    settings = world.model
+    if parts > 1 or settings.self_contact:
+        top.depth, top.rest_normal = _surface_planes(world)
+        top.candidates = np.flatnonzero(top.depth[:, 0] < nodes.spacing).astype(np.int64)
+        top.candidate_labels = labels[top.candidates]
+    top.motion = nodes.constraint
+    if settings.rigid_fragment_nodes > 0 and parts > 1:
+        _rigid_fragments(top, nodes, settings.rigid_fragment_nodes)
+    state.allocate(len(top.candidates))
+    return top
+
+
+SURFEL_SEARCH = 1.5
+"""Surfels within this many node spacings of a node bound its local surface."""
+
+
+def _surface_planes(world) -> tuple[np.ndarray, np.ndarray]:
+    """Per node: the depths (n, PLANES) and outward rest normals (n, PLANES, 3) of its
+    surface planes, from the surfels of its body within SURFEL_SEARCH spacings."""
+    nodes, surfels = world.nodes, world.surfels
+    n = nodes.count
+    depth = np.full((n, _kernels.PLANES), np.inf)
+    normal = np.zeros((n, _kernels.PLANES, 3))
+    for body in np.unique(nodes.body):
+        mine = np.flatnonzero(nodes.body == body)
+        own = np.flatnonzero(surfels.body == body)
+        if len(own) == 0:
+            continue
+        tree = cKDTree(surfels.rest_position[own])
+        found = tree.query_ball_point(nodes.rest_position[mine],
+                                      SURFEL_SEARCH * nodes.spacing[mine])
+        counts = np.array([len(f) for f in found], np.int64)
+        offsets = np.zeros(len(mine) + 1, np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        flat = np.concatenate([np.asarray(f, np.int64) for f in found]
+                              + [np.zeros(0, np.int64)])
+        _kernels.select_planes(nodes.rest_position, mine.astype(np.int64), offsets, own[flat],
+                               surfels.rest_position, surfels.rest_normal, nodes.spacing,
+                               normal, depth)
+    return depth, normal
+
+
+def _rigid_fragments(top: Topology, nodes, limit: int) -> None:
+    """Parts with fewer than ``limit`` nodes and no constrained node move rigidly."""
+    sizes = np.bincount(top.labels, minlength=top.part_count)
+    held = np.bincount(top.labels, weights=(nodes.constraint >= 0).astype(float),
+                       minlength=top.part_count)
+    rigid_parts = np.flatnonzero((sizes < limit) & (held == 0))
+    if len(rigid_parts) == 0:
+        return
+    rigid = np.isin(top.labels, rigid_parts)
+    members = np.flatnonzero(rigid)
+    members = members[np.argsort(top.labels[members], kind="stable")]
+    counts = sizes[rigid_parts]
+    top.rigid_offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    top.rigid_members = members.astype(np.int64)
+    top.motion = np.where(rigid, RIGID, nodes.constraint).astype(np.int32)
+    nodes.threshold[rigid] = np.inf  # a rigid piece does not crack further
