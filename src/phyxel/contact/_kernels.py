@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
+from phyxel.geometry._kernels import closest_point_triangle
 from phyxel.geometry.linalg3 import cofactor
 
 PLANE, SPHERE, BOX = 0, 1, 2
@@ -175,6 +176,54 @@ def select_planes(X, nodes, offsets, surfels, surfel_position, surfel_normal, sp
             for c in range(3):
                 out_normal[i, kept, c] = surfel_normal[k, c]
             kept += 1
+
+
+@njit
+def add_crack_planes(X, nodes, cand_offsets, cand, triangles, spacing, out_normal,
+                     out_depth):
+    """Add to the planes of each node i = nodes[s] the tangent plane of the closest point q
+    on its candidate crack triangles (normal (q − X_i)/|q − X_i|, depth |q − X_i|): the
+    fracture face of its part even where no fracture surfel was sampled (a prescribed cut).
+    A plane of the same direction as a kept one (cosine > PLANE_COSINE) replaces it if
+    shallower; otherwise it takes a free slot or the deepest one's, if shallower."""
+    for s in range(nodes.shape[0]):
+        i = nodes[s]
+        best = np.inf
+        q0 = q1 = q2 = 0.0
+        for e in range(cand_offsets[s], cand_offsets[s + 1]):
+            k = cand[e]
+            qx, qy, qz, _ = closest_point_triangle(
+                X[i, 0], X[i, 1], X[i, 2], triangles[k, 0, 0], triangles[k, 0, 1],
+                triangles[k, 0, 2], triangles[k, 1, 0], triangles[k, 1, 1], triangles[k, 1, 2],
+                triangles[k, 2, 0], triangles[k, 2, 1], triangles[k, 2, 2])
+            d = np.sqrt((qx - X[i, 0]) ** 2 + (qy - X[i, 1]) ** 2 + (qz - X[i, 2]) ** 2)
+            if d < best:
+                best, q0, q1, q2 = d, qx, qy, qz
+        if best == np.inf or best == 0.0 or best >= spacing[i]:
+            continue
+        n0, n1, n2 = (q0 - X[i, 0]) / best, (q1 - X[i, 1]) / best, (q2 - X[i, 2]) / best
+        slot = -1
+        deepest = 0
+        for p in range(PLANES):
+            if out_depth[i, p] == np.inf:
+                if slot < 0:
+                    slot = p
+                break
+            cosine = (out_normal[i, p, 0] * n0 + out_normal[i, p, 1] * n1
+                      + out_normal[i, p, 2] * n2)
+            if cosine > PLANE_COSINE:
+                slot = p if best < out_depth[i, p] else -2
+                break
+            if out_depth[i, p] > out_depth[i, deepest]:
+                deepest = p
+        if slot == -2:
+            continue
+        if slot < 0:
+            if best >= out_depth[i, deepest]:
+                continue
+            slot = deepest
+        out_depth[i, slot] = best
+        out_normal[i, slot, 0], out_normal[i, slot, 1], out_normal[i, slot, 2] = n0, n1, n2
 
 
 @njit_parallel

@@ -3,9 +3,10 @@
 Parts are the connected components of the node graph over pairs with ω' > 0 (DESIGN.md
 "Fragments"): other bodies, and the fragments a crack cut off. A node near the surface of
 its part knows that surface locally as up to three planes (a face, an edge, a corner): the
-rest-space tangent planes of its nearby surfels, boundary or fracture ones, with their depth
-below it. Two parts touch where these surfaces meet, so the node-level gap of
-``_kernels.pair_contacts`` is exact for flat faces whatever the sampling jitter.
+rest-space tangent planes of its nearby surfels, boundary or fracture ones, and of the
+closest point on the crack triangles that cut its pairs, with their depth below it. Two
+parts touch where these surfaces meet, so the node-level gap of ``_kernels.pair_contacts``
+is exact for flat faces whatever the sampling jitter.
 
 Components change only when a pair is cut to ω' = 0 or nodes are added (resampling), so they
 are cached under a cheap key (node, pair, surfel and crack-triangle counts) and recomputed
@@ -22,6 +23,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
+from phyxel.fracture.surface import CrackSet
 from phyxel.integrate._kernels import RIGID
 
 __all__ = ["Topology", "component_labels", "current_topology"]
@@ -102,10 +104,10 @@ def _build(world, key: tuple, cut: int, state) -> Topology:
     settings = world.model
     if parts > 1 or settings.self_contact:
         top.depth, top.rest_normal = _surface_planes(world)
-        top.candidates = np.flatnonzero(top.depth[:, 0] < nodes.spacing).astype(np.int64)
+        top.candidates = np.flatnonzero(top.depth.min(axis=1) < nodes.spacing).astype(np.int64)
         top.candidate_labels = labels[top.candidates]
     top.motion = nodes.constraint
-    if settings.rigid_fragment_nodes > 0 and parts > 1:
+    if settings.rigid_fragment_nodes > 0:
         _rigid_fragments(top, nodes, settings.rigid_fragment_nodes)
     state.allocate(len(top.candidates))
     return top
@@ -138,6 +140,15 @@ def _surface_planes(world) -> tuple[np.ndarray, np.ndarray]:
         _kernels.select_planes(nodes.rest_position, mine.astype(np.int64), offsets, own[flat],
                                surfels.rest_position, surfels.rest_normal, nodes.spacing,
                                normal, depth)
+    nbr = world.neighborhood
+    cut = nbr.transparency_weight <= 0.0
+    if cut.any() and world.crack_surfaces:
+        cracks = CrackSet(world.crack_surfaces)
+        if len(cracks):
+            near = np.unique(np.concatenate([nbr.sources()[cut], nbr.indices[cut]]))
+            offsets, cand, _ = cracks.candidates(nodes.rest_position[near], nodes.spacing[near])
+            _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), offsets,
+                                      cand, cracks.triangles, nodes.spacing, normal, depth)
     return depth, normal
 
 

@@ -1,0 +1,226 @@
+"""Contact between parts, moving obstacles and rigid fragments against conservation laws and
+closed-form answers (issue 6)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel import Scene, Simulation
+from phyxel.fracture.surface import planar_cut
+from tests.physics_scenes import material
+
+
+def _scene(bodies: list[dict], *, gravity=(0.0, -9.81, 0.0), simulation="", obstacles="",
+           mat=None) -> Scene:
+    text = f"""
+name = "contact"
+[simulation]
+frames = 2
+fps = 30
+gravity = [{gravity[0]}, {gravity[1]}, {gravity[2]}]
+{simulation}
+[materials.m]
+{mat or material(young=2e5, damping=0.001)}
+"""
+    for index, body in enumerate(bodies):
+        velocity = body.get("velocity", (0.0, 0.0, 0.0))
+        spin = body.get("angular_velocity", (0.0, 0.0, 0.0))
+        text += f"""
+[[bodies]]
+name = "b{index}"
+material = "m"
+shape = {body["shape"]}
+position = [{body["position"][0]}, {body["position"][1]}, {body["position"][2]}]
+velocity = [{velocity[0]}, {velocity[1]}, {velocity[2]}]
+angular_velocity = [{spin[0]}, {spin[1]}, {spin[2]}]
+resolution = {body.get("resolution", 3)}
+surfels = {body.get("surfels", 1500)}
+"""
+    return Scene.from_toml(text + obstacles, base_dir=".")
+
+
+GROUND = '[[obstacles]]\nkind = "plane"\nfriction = 0.5\n'
+
+
+def _settle(sim: Simulation, duration: float) -> None:
+    """Run with a little extra velocity damping so the stack comes to rest."""
+    for _ in range(int(duration / sim.time_step)):
+        sim.step()
+        sim.nodes.velocity[:] *= 1.0 - 20.0 * sim.time_step
+
+
+def _surface_y(sim: Simulation, body: int) -> np.ndarray:
+    return sim.surfels.position()[sim._world.surfels.body == body, 1]
+
+
+def test_block_resting_on_another_does_not_sink_into_it():
+    """The upper block's bottom face settles on the lower block's top face: within a quarter
+    of the node spacing of it, neither sunk in nor floating."""
+    scene = _scene([
+        {"shape": '{ kind = "box", size = [0.2, 0.1, 0.2] }', "position": (0.0, 0.05, 0.0)},
+        {"shape": '{ kind = "box", size = [0.12, 0.1, 0.12] }',
+         "position": (0.01, 0.1505, 0.0)},
+    ], obstacles=GROUND)
+    sim = Simulation(scene)
+    _settle(sim, 0.4)
+    spacing = float(np.median(sim.nodes.spacing))
+    overlap = _surface_y(sim, 0).max() - _surface_y(sim, 1).min()
+    assert abs(overlap) < 0.25 * spacing, (overlap, spacing)
+    assert np.linalg.norm(sim.nodes.velocity, axis=1).max() < 0.05
+    assert sim._world.contact.pair_count > 20
+
+
+def test_piece_cut_off_rests_on_the_fracture_face():
+    """A column cut through by a prescribed crack is two fragments; the upper one rests on
+    the fracture face of the lower one instead of falling through it."""
+    scene = _scene([{"shape": '{ kind = "box", size = [0.12, 0.24, 0.12] }',
+                     "position": (0.0, 0.1205, 0.0)}], obstacles=GROUND)
+    sim = Simulation(scene)
+    sim.add_crack_surface(planar_cut([0.0, 0.13, 0.0], [0.0, 1.0, 0.0], 0.2))
+    labels = sim.fragments()
+    assert labels.max() == 1
+    upper = labels == labels[np.argmax(sim.nodes.rest_position[:, 1])]
+    _settle(sim, 0.3)
+    spacing = float(np.median(sim.nodes.spacing))
+    drop = (sim.nodes.rest_position[upper, 1] - sim.nodes.position[upper, 1]).mean()
+    lower_drop = (sim.nodes.rest_position[~upper, 1] - sim.nodes.position[~upper, 1]).mean()
+    assert drop - lower_drop < 0.25 * spacing, (drop, lower_drop, spacing)
+
+
+def _momentum(sim):
+    nodes = sim.nodes
+    return (nodes.mass[:, None] * nodes.velocity).sum(0)
+
+
+def test_head_on_collision_conserves_momentum_and_bounces():
+    """Two free bodies meet head on without gravity: the contact forces are equal and
+    opposite (momentum to round-off), the bodies separate afterwards and the total energy
+    does not grow."""
+    scene = _scene([
+        {"shape": '{ kind = "box", size = [0.1, 0.1, 0.1] }', "position": (-0.07, 0.0, 0.0),
+         "velocity": (1.0, 0.0, 0.0)},
+        {"shape": '{ kind = "sphere", radius = 0.06 }', "position": (0.08, 0.01, 0.0),
+         "velocity": (-0.5, 0.0, 0.0)},
+    ], gravity=(0.0, 0.0, 0.0), mat=material(young=1e5))
+    sim = Simulation(scene)
+    nodes = sim.nodes
+    p0 = _momentum(sim)
+    scale = float(np.sum(nodes.mass * np.linalg.norm(nodes.velocity, axis=1)))
+    e0 = sim.energy()["total"]
+    touched, worst = False, 0.0
+    for _ in range(int(0.2 / sim.time_step)):
+        sim.step()
+        touched |= sim._world.contact.pair_count > 0
+        worst = max(worst, float(np.linalg.norm(_momentum(sim) - p0)) / scale)
+    assert touched
+    assert worst < 1e-12, worst
+    a = nodes.body == 0
+    va = (nodes.mass[a, None] * nodes.velocity[a]).sum(0) / nodes.mass[a].sum()
+    vb = (nodes.mass[~a, None] * nodes.velocity[~a]).sum(0) / nodes.mass[~a].sum()
+    assert vb[0] - va[0] > 0.3 * 1.5, (va, vb)  # separating, with restitution > 0.3
+    assert sim.energy()["total"] <= e0 * (1.0 + 1e-3)
+
+
+def test_energy_does_not_grow_through_contact():
+    """An undamped, frictionless block dropped onto another: kinetic + elastic + potential
+    energy never rises above its initial value (the penalty springs only store and damp)."""
+    scene = _scene([
+        {"shape": '{ kind = "box", size = [0.2, 0.1, 0.2] }', "position": (0.0, 0.05, 0.0)},
+        {"shape": '{ kind = "box", size = [0.1, 0.1, 0.1] }', "position": (0.02, 0.2, 0.01)},
+    ], simulation="contact_friction = 0.0", obstacles=GROUND.replace("0.5", "0.0"),
+        mat=material(young=2e5))
+    sim = Simulation(scene)
+    e0 = sim.energy()["total"]
+    energies, pairs = [], 0
+    for step in range(int(0.25 / sim.time_step)):
+        sim.step()
+        pairs = max(pairs, sim._world.contact.pair_count)
+        if step % 10 == 0:
+            energies.append(sim.energy()["total"])
+    assert pairs > 10
+    drop = abs(sim.nodes.rest_position[:, 1].min())  # potential energy scale m g h
+    mass = float(sim.nodes.mass[sim.nodes.body == 1].sum())
+    assert max(energies) - e0 < 1e-3 * mass * 9.81 * (0.2 - 0.1 + drop), (max(energies), e0)
+
+
+def test_rigid_fragment_keeps_its_angular_momentum_in_free_flight():
+    """A piece below rigid_fragment_nodes tumbles about a non-principal axis under gravity:
+    it stays exactly rigid, its centre follows the parabola, its angular momentum about the
+    centre stays constant to round-off and its rotational energy is kept, while its angular
+    velocity precesses (Euler's equations, no torque)."""
+    scene = _scene([{"shape": '{ kind = "box", size = [0.2, 0.08, 0.04] }',
+                     "position": (0.0, 0.5, 0.0), "velocity": (0.3, 1.0, 0.0),
+                     "angular_velocity": (4.0, 2.0, 1.0), "resolution": 3}],
+                   simulation="rigid_fragment_nodes = 100000", mat=material(young=1e5))
+    sim = Simulation(scene)
+    nodes = sim.nodes
+    assert len(sim.rigid_fragments()) == 1
+    m = nodes.mass
+
+    def state():
+        x, v = nodes.position, nodes.velocity
+        c = (m[:, None] * x).sum(0) / m.sum()
+        r = x - c
+        L = (m[:, None] * np.cross(r, v)).sum(0)
+        I = np.einsum("i,ij->", m, r * r) * np.eye(3) - np.einsum("i,ij,ik->jk", m, r, r)
+        omega = np.linalg.solve(I, L)
+        return c, L, omega, 0.5 * omega @ L, x.copy()
+
+    c0, L0, w0, k0, x0 = state()
+    v0 = (m[:, None] * nodes.velocity).sum(0) / m.sum()
+    sim.advance(0.5)
+    c1, L1, w1, k1, x1 = state()
+    t = sim.time
+    np.testing.assert_allclose(c1, c0 + v0 * t + 0.5 * np.array([0, -9.81, 0]) * t * t,
+                               atol=1e-10)
+    assert np.linalg.norm(L1 - L0) < 1e-10 * np.linalg.norm(L0)
+    assert abs(k1 - k0) < 1e-4 * k0
+    pick = np.arange(0, nodes.count, max(1, nodes.count // 40))
+    d0 = np.linalg.norm(x0[pick, None] - x0[None, pick], axis=2)
+    d1 = np.linalg.norm(x1[pick, None] - x1[None, pick], axis=2)
+    assert np.abs(d1 - d0).max() < 1e-10
+    assert np.linalg.norm(w1 - w0) > 0.1 * np.linalg.norm(w0)  # it precesses
+
+
+def test_moving_obstacle_pushes_a_block_at_up_to_twice_its_speed():
+    """A kinematic sphere at speed V hits a free block head on: like a collision with an
+    infinitely heavy body, the block leaves at V(1 + e), 0 < e ≤ 1, and the sphere is where
+    its prescribed motion says."""
+    speed = 2.0
+    obstacles = f"""
+[[obstacles]]
+kind = "sphere"
+center = [-0.2, 0.0, 0.0]
+radius = 0.05
+velocity = [{speed}, 0.0, 0.0]
+friction = 0.0
+"""
+    scene = _scene([{"shape": '{ kind = "box", size = [0.1, 0.1, 0.1] }',
+                     "position": (0.0, 0.0, 0.0)}], gravity=(0.0, 0.0, 0.0),
+                   obstacles=obstacles, mat=material(young=1e5))
+    sim = Simulation(scene)
+    sim.advance(0.2)
+    nodes = sim.nodes
+    v = (nodes.mass[:, None] * nodes.velocity).sum(0) / nodes.mass.sum()
+    assert speed * 1.2 < v[0] <= speed * 2.0 + 1e-9, v
+    geometry, velocity = sim.model.obstacles.at(sim.time)
+    np.testing.assert_allclose(geometry[0, :3], [-0.2 + speed * sim.time, 0.0, 0.0])
+    np.testing.assert_allclose(velocity[0], [speed, 0.0, 0.0])
+
+
+def test_press_stops_at_its_stop_time():
+    """A box press moving down stops at stop_time and stays there."""
+    obstacles = """
+[[obstacles]]
+kind = "box"
+center = [0.0, 1.0, 0.0]
+size = [0.5, 0.1, 0.5]
+velocity = [0.0, -0.5, 0.0]
+stop_time = 0.4
+"""
+    scene = _scene([{"shape": '{ kind = "box", size = [0.1, 0.1, 0.1] }',
+                     "position": (0.0, 0.05, 0.0)}], obstacles=obstacles)
+    obstacles_at = Simulation(scene).model.obstacles.at
+    for time, y, vy in ((0.2, 0.9, -0.5), (0.4, 0.8, 0.0), (3.0, 0.8, 0.0)):
+        geometry, velocity = obstacles_at(time)
+        assert abs(geometry[0, 1] - y) < 1e-12 and velocity[0, 1] == vy
