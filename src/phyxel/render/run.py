@@ -183,9 +183,11 @@ def render_frame_png(run: RunFrames, setup: RenderSetup, frame: int, out: Path) 
     """Render one frame with the splat renderer to ``out`` (PNG)."""
     from phyxel.render.video import write_png
 
+    from phyxel.render.obstacles import with_obstacles
+
     splats = run.frame(frame)
-    image = render_splats(splats, run.albedo(splats), setup.view, setup.lights, setup.ground,
-                          setup.look)
+    splats, albedo = with_obstacles(splats, run.albedo(splats), run.scene, frame / run.fps)
+    image = render_splats(splats, albedo, setup.view, setup.lights, setup.ground, setup.look)
     write_png(out, to_srgb8(image))
     return out
 
