@@ -342,7 +342,7 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
     and rest positions farther apart than self_distance [m].
 
     active : (k,) int64 rows of the candidate arrays to treat (and the hash holds);
-    position, normal, depth : per candidate (m, 3), (m, PLANES, 3), (m, PLANES); label,
+    position, normal, depth, label : per candidate (m, 3), (m, PLANES, 3), (m, PLANES), (m,);
     rest_position, velocity, mass, spacing : per node; cells, offsets, entries :
     :func:`build_hash` with cell ≥ reach (the 27 cells around a point hold every point
     within reach of it).
@@ -361,12 +361,12 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
                                   table_size)
                     for e in range(offsets[bkt], offsets[bkt + 1]):
                         b = entries[e]
-                        j = candidates[b]
-                        if j == i:
+                        if b == a:
                             continue
-                        if label[j] == label[i]:
+                        if label[b] == label[a]:
                             if self_d2 <= 0.0:
                                 continue
+                            j = candidates[b]
                             r2 = 0.0
                             for c in range(3):
                                 r2 += (rest_position[i, c] - rest_position[j, c]) ** 2

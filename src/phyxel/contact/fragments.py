@@ -20,7 +20,7 @@ from phyxel.contact.obstacles import CONTACT_DAMPING_RATIO, CONTACT_OMEGA_DT
 
 __all__ = ["PairBuffers", "fragment_forces", "SELF_CONTACT_REST_DISTANCE"]
 
-SEARCH_SPACINGS = 2.0
+SEARCH_SPACINGS = 1.5
 """The contact search reaches this many node spacings (the largest) from each node: two
 surface nodes interpenetrate only closer than the sum of their depths, each < a spacing."""
 BOX_PHASE_PARTS = 64
@@ -91,9 +91,9 @@ def fragment_forces(world, topology, buffers: PairBuffers, dt: float,
                      if model.self_contact else 0.0)
     omega = CONTACT_OMEGA_DT / dt
     _kernels.pair_contacts(active, cand, buffers.position, buffers.normal, buffers.depth,
-                           topology.labels, nodes.rest_position, self_distance, nodes.velocity,
-                           nodes.mass, nodes.spacing, reach, buffers.cells, buffers.offsets,
-                           buffers.entries, buffers.table_size, omega * omega,
+                           topology.candidate_labels, nodes.rest_position, self_distance,
+                           nodes.velocity, nodes.mass, nodes.spacing, reach, buffers.cells,
+                           buffers.offsets, buffers.entries, buffers.table_size, omega * omega,
                            2.0 * CONTACT_DAMPING_RATIO * omega, model.contact_friction, dt,
                            buffers.partner, buffers.force)
     return _kernels.scatter_pairs(active, cand, buffers.partner, buffers.force, out_force)

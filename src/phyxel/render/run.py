@@ -181,9 +181,8 @@ def default_lights(view: View) -> list[Light]:
 
 def render_frame_png(run: RunFrames, setup: RenderSetup, frame: int, out: Path) -> Path:
     """Render one frame with the splat renderer to ``out`` (PNG)."""
-    from phyxel.render.video import write_png
-
     from phyxel.render.obstacles import with_obstacles
+    from phyxel.render.video import write_png
 
     splats = run.frame(frame)
     splats, albedo = with_obstacles(splats, run.albedo(splats), run.scene, frame / run.fps)
