@@ -224,3 +224,54 @@ stop_time = 0.4
     for time, y, vy in ((0.2, 0.9, -0.5), (0.4, 0.8, 0.0), (3.0, 0.8, 0.0)):
         geometry, velocity = obstacles_at(time)
         assert abs(geometry[0, 1] - y) < 1e-12 and velocity[0, 1] == vy
+
+
+def _patch_contact(self_distance: float, overlap: float):
+    """Two 4 × 4 patches of contact nodes of one part, far apart at rest, one put
+    ``overlap`` [m] into the other in world space (planes: the lower patch's top face, the
+    upper one's bottom face, each at depth 0.005 below its nodes)."""
+    from phyxel.contact import _kernels
+
+    spacing, depth = 0.01, 0.005
+    grid = np.stack(np.meshgrid(np.arange(4), np.arange(4), indexing="ij"), -1).reshape(-1, 2)
+    lower = np.column_stack([grid[:, 0] * spacing, np.zeros(16), grid[:, 1] * spacing])
+    upper = lower + [0.0, 2 * depth - overlap, 0.0]
+    position = np.concatenate([lower, upper])
+    rest = np.concatenate([lower, lower + [1.0, 0.0, 0.0]])
+    m = len(position)
+    normal = np.zeros((m, _kernels.PLANES, 3))
+    normal[:16, 0, 1], normal[16:, 0, 1] = 1.0, -1.0
+    plane_depth = np.full((m, _kernels.PLANES), np.inf)
+    plane_depth[:, 0] = depth
+    candidates = np.arange(m, dtype=np.int64)
+    active = candidates.copy()
+    reach = 1.5 * spacing
+    cells = np.zeros((m, 3), np.int64)
+    offsets = np.zeros(2 * m + 2, np.int64)
+    entries = np.zeros(m, np.int64)
+    _kernels.build_hash(position, active, reach, 2 * m + 1, cells, offsets, entries)
+    partner, force = np.zeros(m, np.int64), np.zeros((m, 3))
+    k = 1e4
+    _kernels.pair_contacts(active, candidates, position, normal, plane_depth,
+                           np.zeros(m, np.int32), rest, self_distance, np.zeros((m, 3)),
+                           np.ones(m), np.full(m, spacing), reach, cells, offsets, entries,
+                           2 * m + 1, k, 0.0, 0.5, 1e-3, partner, force)
+    total = np.zeros((m, 3))
+    _kernels.scatter_pairs(active, candidates, partner, force, total)
+    return partner, force, total, k
+
+
+def test_self_contact_pushes_far_apart_parts_of_one_piece_apart():
+    """Nodes of one piece collide only with self contact on and when far apart at rest; the
+    pair force is μ k (penetration) along the face normal, equal and opposite."""
+    partner, _, _, _ = _patch_contact(self_distance=0.0, overlap=0.002)
+    assert (partner < 0).all()
+    partner, force, total, k = _patch_contact(self_distance=0.5, overlap=0.002)
+    assert (partner >= 0).all()
+    np.testing.assert_allclose(force[:16], np.tile([0.0, -0.5 * k * 0.002, 0.0], (16, 1)),
+                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(total.sum(0), 0.0, atol=1e-12)
+    partner, _, _, _ = _patch_contact(self_distance=0.5, overlap=-0.001)  # a gap: no contact
+    assert (partner < 0).all()
+    partner, _, _, _ = _patch_contact(self_distance=2.0, overlap=0.002)  # near at rest
+    assert (partner < 0).all()
