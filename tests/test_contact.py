@@ -275,3 +275,23 @@ def test_self_contact_pushes_far_apart_parts_of_one_piece_apart():
     assert (partner < 0).all()
     partner, _, _, _ = _patch_contact(self_distance=2.0, overlap=0.002)  # near at rest
     assert (partner < 0).all()
+
+
+def test_single_node_rigid_fragment_flies_on_a_parabola():
+    """A fragment of one node has no rotational inertia: the rigid steps move it like a
+    point mass (round-off in its centre must not be read as a spin)."""
+    from phyxel.contact import _kernels
+
+    X = np.array([[0.1, 0.2, 0.3], [5.0, 5.0, 5.0]])
+    u, v = np.zeros((2, 3)), np.array([[0.3, -1.0, 6.0], [0.0, 0.0, 0.0]])
+    mass, force = np.array([0.06, 1.0]), np.zeros((2, 3))
+    offsets, members = np.array([0, 1], np.int64), np.array([0], np.int64)
+    g, dt = np.array([0.0, -9.81, 0.0]), 1e-3
+    v0 = v[0].copy()
+    for _ in range(100):
+        _kernels.rigid_kick_drift(offsets, members, X, u, v, mass, force, g, 0.5 * dt, dt)
+        _kernels.rigid_kick(offsets, members, X, u, v, mass, force, g, 0.5 * dt)
+    t = 100 * dt
+    np.testing.assert_allclose(v[0], v0 + g * t, atol=1e-12)
+    np.testing.assert_allclose(u[0], v0 * t + 0.5 * g * t * t, atol=1e-12)
+    assert (v[1] == 0).all() and (u[1] == 0).all()

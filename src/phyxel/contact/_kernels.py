@@ -487,7 +487,10 @@ def _angular_velocity(members, mass, r, L):
     values, vectors = np.linalg.eigh(inertia)
     top = max(values[2], 0.0)
     omega = np.zeros(3)
-    if top == 0.0:
+    mass_sum = 0.0
+    for q in range(members.shape[0]):
+        mass_sum += mass[members[q]]
+    if top <= 1e-16 * mass_sum:  # one node (radius of gyration ~ round-off): no rotation
         return omega
     for k in range(3):
         if values[k] > 1e-10 * top:
