@@ -23,7 +23,7 @@ import numpy as np
 from phyxel.builder import World, build_world
 from phyxel.contact.rigid import node_motion, rigid_kick, rigid_kick_drift
 from phyxel.contact.stage import contact_stage
-from phyxel.contact.topology import current_topology
+from phyxel.contact.topology import force_topology, fragment_labels
 from phyxel.fracture.stage import add_notch, can_fracture, fracture_stage
 from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.fracture.surfels import visibility_points
@@ -283,11 +283,13 @@ class Simulation:
 
     def fragments(self) -> np.ndarray:
         """(n,) int label per node: connected components of the node graph over ω' > 0."""
-        return current_topology(self._world).labels.copy()
+        labels = fragment_labels(self._world)
+        self._world.nodes.fragment[:] = labels
+        return labels
 
     def rigid_fragments(self) -> list[np.ndarray]:
         """The node indices of each fragment that moves rigidly (paper §6)."""
-        top = current_topology(self._world)
+        top = force_topology(self._world)
         return [top.rigid_members[a:b].copy()
                 for a, b in zip(top.rigid_offsets[:-1], top.rigid_offsets[1:], strict=True)]
 

@@ -18,21 +18,22 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel.contact import _kernels
-from phyxel.contact.topology import current_topology
+from phyxel.contact.topology import force_topology
 
 __all__ = ["rigid_kick_drift", "rigid_kick", "node_motion"]
 
 
 def node_motion(world) -> np.ndarray:
     """(n,) int32 how the leap-frog treats each node: ``nodes.constraint``, with
-    ``integrate._kernels.RIGID`` at nodes of rigid fragments."""
-    return current_topology(world).motion
+    ``integrate._kernels.RIGID`` at nodes of rigid fragments (the parts of the last force
+    evaluation)."""
+    return force_topology(world).motion
 
 
 def rigid_kick_drift(world, dt: float) -> None:
     """First half-kick and drift of every rigid fragment, with the contact forces of the
     previous evaluation."""
-    top = current_topology(world)
+    top = force_topology(world)
     if top.rigid_count == 0:
         return
     nodes = world.nodes
@@ -43,7 +44,7 @@ def rigid_kick_drift(world, dt: float) -> None:
 
 def rigid_kick(world, half_dt: float) -> None:
     """Closing half-kick of every rigid fragment, with the forces at the new positions."""
-    top = current_topology(world)
+    top = force_topology(world)
     if top.rigid_count == 0:
         return
     nodes = world.nodes

@@ -26,7 +26,8 @@ from phyxel.contact import _kernels
 from phyxel.fracture.surface import CrackSet
 from phyxel.integrate._kernels import RIGID
 
-__all__ = ["Topology", "component_labels", "current_topology"]
+__all__ = ["Topology", "component_labels", "current_topology", "force_topology",
+           "fragment_labels"]
 
 
 def component_labels(neighborhood, count: int) -> tuple[int, np.ndarray]:
@@ -94,6 +95,33 @@ def current_topology(world) -> Topology:
         return old
     state.topology = _build(world, key, cut, state)
     return state.topology
+
+
+def fragment_labels(world) -> np.ndarray:
+    """(n,) int32 part labels of the current state, without touching the cached parts
+    (the contact stage owns when they change, see :func:`force_topology`)."""
+    state = world.contact
+    if state is not None and state.topology is not None and state.topology.key == _key(world):
+        return state.topology.labels.copy()
+    return component_labels(world.neighborhood, world.nodes.count)[1]
+
+
+def force_topology(world) -> Topology:
+    """The parts as they were when the forces were last evaluated (the contact stage
+    refreshes them just before): the leap-frog kicks with those forces must treat the same
+    nodes as rigid, or the internal forces of a piece cut off since would be dropped from
+    one side only. Nodes added since (resampling) count as free."""
+    state = world.contact
+    if state is None or state.topology is None:
+        return current_topology(world)
+    top = state.topology
+    n = world.nodes.count
+    if len(top.motion) != n:
+        grown = world.nodes.constraint.copy()
+        m = min(len(top.motion), n)
+        grown[:m] = top.motion[:m]
+        top.motion = grown
+    return top
 
 
 def _build(world, key: tuple, cut: int, state) -> Topology:
