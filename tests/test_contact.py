@@ -4,6 +4,7 @@ closed-form answers (issue 6)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from phyxel import Scene, Simulation
 from phyxel.fracture.surface import planar_cut
@@ -53,15 +54,22 @@ def _surface_y(sim: Simulation, body: int) -> np.ndarray:
     return sim.surfels.position()[sim._world.surfels.body == body, 1]
 
 
-def test_block_resting_on_another_does_not_sink_into_it():
+@pytest.mark.parametrize("rigid_bottom", [False, True], ids=["elastic", "rigid_bottom"])
+def test_block_resting_on_another_does_not_sink_into_it(rigid_bottom):
     """The upper block's bottom face settles on the lower block's top face: within a quarter
-    of the node spacing of it, neither sunk in nor floating."""
+    of the node spacing of it, neither sunk in nor floating; also when the lower block has
+    few enough nodes to move as a rigid body (rigid pieces still collide, with the ground
+    and with the block on them)."""
     scene = _scene([
         {"shape": '{ kind = "box", size = [0.2, 0.1, 0.2] }', "position": (0.0, 0.05, 0.0)},
         {"shape": '{ kind = "box", size = [0.12, 0.1, 0.12] }',
          "position": (0.01, 0.1505, 0.0)},
-    ], obstacles=GROUND)
+    ], obstacles=GROUND, simulation="rigid_fragment_nodes = 300" if rigid_bottom else "")
     sim = Simulation(scene)
+    rigid = sim.rigid_fragments()
+    assert len(rigid) == int(rigid_bottom)
+    if rigid_bottom:  # 256 nodes below, 328 above (the smaller box gets finer cells)
+        assert (sim.nodes.body[rigid[0]] == 0).all()
     _settle(sim, 0.4)
     spacing = float(np.median(sim.nodes.spacing))
     overlap = _surface_y(sim, 0).max() - _surface_y(sim, 1).min()
