@@ -324,6 +324,8 @@ class Simulation:
             "crack_nodes": sum(f.count for f in self.crack_fronts),
             "fracture_surfels": int((self.surfels.kind == 1).sum()),
             "fragments": int(self.fragments().max(initial=-1) + 1),
+            "rigid_fragments": force_topology(self._world).rigid_count,
+            "contact_pairs": self._world.contact.pair_count if self._world.contact else 0,
             **{f"cracks_{k}": v for k, v in self._world.fracture_events.as_dict().items()},
             **energy,
             "max_speed": float(np.linalg.norm(self.nodes.velocity, axis=1).max(initial=0.0)),
