@@ -14,7 +14,6 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
-from phyxel.fracture.index import GrowingIndex
 from phyxel.fracture.stage import FractureEvents
 from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
@@ -60,7 +59,6 @@ class World:
     boundary_surfels: int = 0
     fracture_rng: np.random.Generator = field(default_factory=np.random.default_rng)
     fracture_events: FractureEvents = field(default_factory=FractureEvents)
-    surfel_index: GrowingIndex = field(default_factory=GrowingIndex)
     crack_set: tuple | None = None
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from phyxel._jit import njit_parallel, prange
+from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import closest_point_triangle
 from phyxel.mls._kernels import segment_triangle
 
@@ -53,3 +53,92 @@ def closest_on_triangles(points, cand_offsets, cand, triangles, triangle_crack, 
             if d < out_distance[s]:
                 out_distance[s] = d
                 out_point[s, 0], out_point[s, 1], out_point[s, 2] = qx, qy, qz
+
+
+# --- a spatial hash of triangles (Teschner et al. 2003's hashing of a uniform grid) ---------
+@njit_parallel
+def triangle_spheres(triangles, out_centre, out_radius):
+    """Bounding sphere of each triangle: its centroid and the largest vertex distance."""
+    for t in prange(triangles.shape[0]):
+        for c in range(3):
+            out_centre[t, c] = (triangles[t, 0, c] + triangles[t, 1, c] + triangles[t, 2, c]) / 3.0
+        r2 = 0.0
+        for v in range(3):
+            d2 = 0.0
+            for c in range(3):
+                d2 += (triangles[t, v, c] - out_centre[t, c]) ** 2
+            r2 = max(r2, d2)
+        out_radius[t] = np.sqrt(r2)
+
+
+@njit(inline="always")
+def _bucket(ix, iy, iz, size):
+    return ((ix * 73856093) ^ (iy * 19349663) ^ (iz * 83492791)) & (size - 1)
+
+
+@njit
+def hash_grid(centres, cell, size, out_cell, out_start, out_order):
+    """Counting sort of points into ``size`` (a power of two) buckets of the cells of edge
+    ``cell`` they fall in: bucket b holds out_order[out_start[b]:out_start[b+1]];
+    out_cell (m, 3) int64 is each point's cell."""
+    m = centres.shape[0]
+    count = np.zeros(size + 1, np.int64)
+    for t in range(m):
+        for c in range(3):
+            out_cell[t, c] = np.int64(np.floor(centres[t, c] / cell))
+        count[_bucket(out_cell[t, 0], out_cell[t, 1], out_cell[t, 2], size) + 1] += 1
+    for b in range(size):
+        count[b + 1] += count[b]
+    out_start[:] = count
+    for t in range(m):
+        b = _bucket(out_cell[t, 0], out_cell[t, 1], out_cell[t, 2], size)
+        out_order[count[b]] = t
+        count[b] += 1
+
+
+@njit_parallel
+def grid_candidates(points, reach, centres, radius, cells, cell, start, order, fill,
+                    offsets, out):
+    """Triangles whose bounding sphere comes within reach[p] of points[p], from the hash
+    grid (``hash_grid``). With fill = False, counts them into offsets[p + 1]; with fill = True
+    writes them to out[offsets[p]:offsets[p + 1]] in increasing order."""
+    size = start.shape[0] - 1
+    max_radius = 0.0
+    for t in range(radius.shape[0]):
+        max_radius = max(max_radius, radius[t])
+    for p in prange(points.shape[0]):
+        span = reach[p] + max_radius
+        lo = np.empty(3, np.int64)
+        hi = np.empty(3, np.int64)
+        for c in range(3):
+            lo[c] = np.int64(np.floor((points[p, c] - span) / cell))
+            hi[c] = np.int64(np.floor((points[p, c] + span) / cell))
+        found = 0
+        base = offsets[p] if fill else 0
+        for ix in range(lo[0], hi[0] + 1):
+            for iy in range(lo[1], hi[1] + 1):
+                for iz in range(lo[2], hi[2] + 1):
+                    b = _bucket(ix, iy, iz, size)
+                    for q in range(start[b], start[b + 1]):
+                        t = order[q]
+                        if cells[t, 0] != ix or cells[t, 1] != iy or cells[t, 2] != iz:
+                            continue  # another cell hashed to the same bucket
+                        d2 = 0.0
+                        for c in range(3):
+                            d2 += (points[p, c] - centres[t, c]) ** 2
+                        limit = reach[p] + radius[t]
+                        if d2 > limit * limit:
+                            continue
+                        if fill:
+                            out[base + found] = t
+                        found += 1
+        if fill:  # insertion sort: candidates in triangle order, whatever the hashing
+            for a in range(base + 1, base + found):
+                value = out[a]
+                b = a - 1
+                while b >= base and out[b] > value:
+                    out[b + 1] = out[b]
+                    b -= 1
+                out[b + 1] = value
+        else:
+            offsets[p + 1] = found

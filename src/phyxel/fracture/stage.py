@@ -316,7 +316,12 @@ def _adapt(world, work: _StepWork) -> None:
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
                                swept, near, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
-    rows = world.surfel_index.query_ball(surfels.rest_position, centres, radius)
+    # the surfels embedded in a node near the change: every surfel pair that can cross a
+    # swept triangle has its node within `radius` of a centre
+    embedded = world.embedding
+    seen = np.zeros(surfels.count, bool)
+    seen[embedded.source()[near[embedded.indices]]] = True
+    rows = np.flatnonzero(seen)
     cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)
     emit_surfels(world, world.fronts, [_radius(world, f) for f in world.fronts],

@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from phyxel.fracture import _kernels
 
 __all__ = ["CrackSurface", "CrackSet", "planar_cut"]
 
@@ -54,7 +55,8 @@ class CrackSurface:
 class CrackSet:
     """Crack surfaces flattened for the kernels, with a search tree over their triangles:
     triangles (t, 3, 3), crack (t,) int32 owner, front_segments (s, 2, 3) with front_offsets
-    (c+1,) per crack, reach = the largest triangle circumradius bound [m].
+    (c+1,) per crack, the triangles' bounding spheres (centres, radii) and reach = the
+    largest radius [m]; candidate searches go through a spatial hash of the centres.
 
     ``triangles``/``triangle_crack`` restrict the triangles to a subset (say, the ones swept
     this step) while the fronts of every crack still count for d_s."""
@@ -72,33 +74,48 @@ class CrackSet:
         self.front_segments = np.concatenate(segments or [np.zeros((0, 2, 3))]).reshape(-1, 2, 3)
         self.front_offsets = np.zeros(len(surfaces) + 1, np.int64)
         np.cumsum([len(s) for s in segments], out=self.front_offsets[1:])
-        centroid = self.triangles.mean(axis=1) if len(self.triangles) else np.zeros((0, 3))
-        self.reach = float(np.linalg.norm(self.triangles - centroid[:, None], axis=2).max(
-            initial=0.0))
-        self.tree = cKDTree(centroid) if len(centroid) else None
+        t = len(self.triangles)
+        self.centres, self.radii = np.zeros((t, 3)), np.zeros(t)
+        if t:
+            _kernels.triangle_spheres(self.triangles, self.centres, self.radii)
+        self.reach = float(self.radii.max(initial=0.0))
+        self._grids: dict[float, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def __len__(self) -> int:
         return len(self.triangles)
 
+    def _grid(self, span: float):
+        """The hash grid of the triangles' centres with a cell of at least ``span`` (a power
+        of two in metres, so queries of similar reach share one grid)."""
+        cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
+        if cell not in self._grids:
+            t = len(self.triangles)
+            size = 1 << max(4, int(np.ceil(np.log2(2 * t))))
+            cells, start, order = np.zeros((t, 3), np.int64), np.zeros(size + 1, np.int64), \
+                np.zeros(t, np.int64)
+            _kernels.hash_grid(self.centres, cell, size, cells, start, order)
+            self._grids[cell] = (cell, cells, start, order)
+        return self._grids[cell]
+
     def candidates(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CSR (offsets, indices) of the triangles that may meet a segment of length ≤ radius
-        (scalar or per point) starting at each point, and the (m,) bool mask of points with
-        any candidate."""
+        (scalar or per point) starting at each point (their bounding spheres come within the
+        radius), in increasing order, and the (m,) bool mask of points with any candidate."""
+        points = np.ascontiguousarray(points, float).reshape(-1, 3)
         m = len(points)
-        if self.tree is None or m == 0:
+        if len(self.triangles) == 0 or m == 0:
             return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
-        reach = np.broadcast_to(np.asarray(radius, float), (m,)) + self.reach
-        # all (triangle, point) pairs within the largest reach, found in C, then each point's
-        # own reach applied and the pairs sorted by point into CSR
-        pairs = self.tree.sparse_distance_matrix(cKDTree(points), float(reach.max()),
-                                                 output_type="ndarray")
-        pairs = pairs[pairs["v"] <= reach[pairs["j"]]]
-        order = np.lexsort((pairs["i"], pairs["j"]))
-        point, triangle = pairs["j"][order], pairs["i"][order]
-        counts = np.bincount(point, minlength=m).astype(np.int64)
+        reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
+        cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
         offsets = np.zeros(m + 1, np.int64)
+        _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell, start,
+                                 order, False, offsets, np.zeros(0, np.int64))
+        counts = offsets[1:].copy()
         np.cumsum(counts, out=offsets[1:])
-        return offsets, triangle.astype(np.int64), counts > 0
+        out = np.zeros(int(offsets[-1]), np.int64)
+        _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell, start,
+                                 order, True, offsets, out)
+        return offsets, out, counts > 0
 
 
 def planar_cut(point, normal, half_size: float, front=None) -> CrackSurface:

@@ -246,21 +246,30 @@ def segment_triangle(p0, p1, a, b, c, out_point):
     return t
 
 
+@njit(inline="always")
+def _distance(a, b):
+    return np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+
+
 @njit
 def distance_to_segments(x, segments):
-    """Shortest distance from point x to a set of segments (s, 2, 3); inf if there are none."""
-    best = np.inf
+    """Shortest distance from point x to a set of segments (s, 2, 3); inf if there are none.
+    Scalar arithmetic only: no temporaries in the loop (it runs for every partly cut pair)."""
+    best2 = np.inf
+    x0, x1, x2 = x[0], x[1], x[2]
     for s in range(segments.shape[0]):
-        a = segments[s, 0]
-        ab = segments[s, 1] - a
-        length2 = np.dot(ab, ab)
+        a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
+        b0, b1, b2 = segments[s, 1, 0] - a0, segments[s, 1, 1] - a1, segments[s, 1, 2] - a2
+        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+        length2 = b0 * b0 + b1 * b1 + b2 * b2
         t = 0.0
         if length2 > 0.0:
-            t = min(max(np.dot(x - a, ab) / length2, 0.0), 1.0)
-        dist = np.linalg.norm(x - (a + t * ab))
-        if dist < best:
-            best = dist
-    return best
+            t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
+        e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
+        dist2 = e0 * e0 + e1 * e1 + e2 * e2
+        if dist2 < best2:
+            best2 = dist2
+    return np.sqrt(best2)
 
 
 @njit(inline="always")
@@ -321,7 +330,7 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
             best = weight_inout[k]
             if best <= 0.0:
                 continue
-            r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
+            r = _distance(X[j], P[p]) / h_pair[k]
             for q in range(candidate_offsets[p], candidate_offsets[p + 1]):
                 t = candidates[q]
                 if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
@@ -359,7 +368,7 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
             cut_point[k], front_segments[front_offsets[crack]:front_offsets[crack + 1]])
         value = 0.0
         if d_s < np.inf:
-            r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
+            r = _distance(X[j], P[p]) / h_pair[k]
             value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
         if value < weight_inout[k]:
             weight_inout[k] = value
