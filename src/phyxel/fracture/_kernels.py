@@ -142,3 +142,26 @@ def grid_candidates(points, reach, centres, radius, cells, cell, start, order, f
                 out[b + 1] = value
         else:
             offsets[p + 1] = found
+
+
+@njit
+def smooth_rows(values, closed, passes):
+    """``passes`` rounds of (¼, ½, ¼) averaging of the rows of values (k, c) in place, in
+    polyline order (one-sided at the ends of an open one)."""
+    k, width = values.shape
+    if k == 0:
+        return
+    previous = np.empty(width)
+    for _ in range(passes):
+        for c in range(width):
+            previous[c] = values[k - 1, c] if closed else values[0, c]
+        first = values[0].copy()
+        for i in range(k):
+            for c in range(width):
+                if i + 1 < k:
+                    after = values[i + 1, c]
+                else:
+                    after = first[c] if closed else values[i, c]
+                current = values[i, c]
+                values[i, c] = 0.25 * previous[c] + 0.5 * current + 0.25 * after
+                previous[c] = current

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from phyxel.fracture import _kernels
 from phyxel.fracture.front import CrackFront, principal_stress, propagation_vectors
 from phyxel.fracture.queries import crack_crossings, project_to_boundary, project_to_crack
 from phyxel.fracture.surface import CrackSet
@@ -50,13 +51,8 @@ def smooth_along(values: np.ndarray, closed: bool, passes: int) -> np.ndarray:
     """``passes`` rounds of (¼, ½, ¼) averaging along the front (one-sided at open ends):
     a Gaussian of variance passes/2 node spacings²."""
     v = np.array(values, float)
-    for _ in range(passes):
-        if closed:
-            before, after = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
-        else:
-            before = np.concatenate([v[:1], v[:-1]])
-            after = np.concatenate([v[1:], v[-1:]])
-        v = 0.25 * before + 0.5 * v + 0.25 * after
+    if v.size:
+        _kernels.smooth_rows(v.reshape(len(v), -1), bool(closed), int(passes))
     return v
 
 

@@ -325,14 +325,36 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
         if not source_mask[p]:
             continue
         hit = np.empty(3)
+        first = candidate_offsets[p]
+        count = candidate_offsets[p + 1] - first
+        if count == 0:
+            continue
+        # each candidate's plane (unnormalised normal, offset) and the side P_p is on: a
+        # pair whose node lies strictly on the same side cannot cross it
+        plane = np.empty((count, 4))
+        for q in range(count):
+            tri = triangles[candidates[first + q]]
+            e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
+            e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
+            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+            plane[q, 0], plane[q, 1], plane[q, 2] = nx, ny, nz
+            plane[q, 3] = nx * tri[0, 0] + ny * tri[0, 1] + nz * tri[0, 2]
+        side = np.empty(count)
+        for q in range(count):
+            side[q] = plane[q, 0] * P[p, 0] + plane[q, 1] * P[p, 1] + plane[q, 2] * P[p, 2] \
+                - plane[q, 3]
         for k in range(offsets[p], offsets[p + 1]):
             j = indices[k]
             best = weight_inout[k]
             if best <= 0.0:
                 continue
             r = _distance(X[j], P[p]) / h_pair[k]
-            for q in range(candidate_offsets[p], candidate_offsets[p + 1]):
-                t = candidates[q]
+            for q in range(count):
+                s_j = plane[q, 0] * X[j, 0] + plane[q, 1] * X[j, 1] + plane[q, 2] * X[j, 2] \
+                    - plane[q, 3]
+                if s_j * side[q] > 0.0:
+                    continue
+                t = candidates[first + q]
                 if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
                     continue
                 crack = triangle_crack[t]
