@@ -14,6 +14,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
+from phyxel.fracture.propagation import STEP_CAP
 from phyxel.fracture.stage import FractureEvents
 from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
@@ -205,12 +206,29 @@ def build_world(scene) -> World:
         bodies=tuple(s.geometry for s in samples),
         surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
         crack_samples=scene.simulation.crack_samples,
+        fracture_interval=fracture_interval(materials, nodes, frame_time / substeps),
     )
     nodes.threshold[:] = _initiation_thresholds(model, nodes, nbr)
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
                  rest_tree=cKDTree(nodes.rest_position), boundary_surfels=surfels.count,
                  fracture_rng=np.random.default_rng([scene.simulation.seed, 1]))
+
+
+def fracture_interval(materials, nodes: Nodes, dt: float) -> int:
+    """Time steps per fracture update: the most steps in which a crack running at the
+    Rayleigh speed c_R, the limit of a real crack (Freund 1990), still advances no more than
+    one propagation step cap (``STEP_CAP`` node spacings). Crack fronts are resolved at that
+    cap anyway, and the stage's cost is per update, not per simulated second."""
+    breakable = [i for i, m in enumerate(materials) if math.isfinite(m.fracture_threshold)]
+    if not breakable or dt <= 0.0:
+        return 1
+    speed = max(materials[i].rayleigh_speed for i in breakable)
+    members = np.isin(nodes.material, breakable)
+    if speed <= 0.0 or not members.any():
+        return 1
+    spacing = float(nodes.spacing[members].min())
+    return max(1, int(STEP_CAP * spacing / (speed * dt)))
 
 
 def _initiation_thresholds(model: Model, nodes: Nodes, nbr: Neighborhood) -> np.ndarray:

@@ -51,7 +51,9 @@ class Model:
     fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
     surfel_spacing : (b,) mean boundary surfel radius per body [m];
-    crack_samples : random points per step tested for crack initiation.
+    crack_samples : random points per step tested for crack initiation;
+    fracture_interval : time steps per fracture update (the stage runs every this many
+    steps with their summed Δt; see ``builder.fracture_interval``).
     """
 
     name: str
@@ -78,6 +80,7 @@ class Model:
     bodies: tuple[BodyGeometry, ...]
     surfel_spacing: np.ndarray
     crack_samples: int = 0
+    fracture_interval: int = 1
 
     @property
     def frame_time(self) -> float:

@@ -233,8 +233,8 @@ class Simulation:
         w.step_count += 1
         apply_constraints(w.nodes, model.constraints, w.time)
         self._update_forces(update_plastic=True)
-        if self._fracturing:
-            fracture_stage(w, model.time_step)
+        if self._fracturing and w.step_count % model.fracture_interval == 0:
+            fracture_stage(w, model.fracture_interval * model.time_step)
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
 
     def _fire_explosions(self) -> None:

@@ -214,7 +214,8 @@ def _initiate(world, work: _StepWork) -> None:
     model, nodes = world.model, world.nodes
     if not np.isfinite(nodes.threshold).any():
         return
-    sites = find_sites(world, world.fracture_rng, model.crack_samples)
+    # the same number of random samples per simulated second, whatever the update interval
+    sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval)
     if not sites:
         return
     cracks = _all_cracks(world)
