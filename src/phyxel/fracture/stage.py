@@ -14,6 +14,7 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
 from phyxel.fracture.initiation import Site, find_sites, new_front
@@ -309,11 +310,9 @@ def _adapt(world, work: _StepWork) -> None:
     cell = 0.5 * float(nodes.support_radius.max())
     centres = (np.unique(np.floor(centres / cell), axis=0) + 0.5) * cell
     radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-    near_rows = np.unique(np.concatenate(
-        [np.asarray(h, np.int64) for h in world.rest_tree.query_ball_point(centres, r=radius)]
-        + [np.zeros(0, np.int64)]))
     near = np.zeros(nodes.count, bool)
-    near[near_rows] = True
+    near[cKDTree(centres).sparse_distance_matrix(world.rest_tree, radius,
+                                                 output_type="ndarray")["j"]] = True
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
                                swept, near, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)

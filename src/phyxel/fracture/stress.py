@@ -10,6 +10,7 @@ graph.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from phyxel.mls.transparency import visible_from_anchor
 from phyxel.mls.weights import weight
@@ -26,14 +27,14 @@ def sample_stress(tree, nbr, rest_position: np.ndarray, support_radius: np.ndarr
     points = np.asarray(points, float).reshape(-1, 3)
     m = len(points)
     _, anchor = tree.query(points)
-    found = tree.query_ball_point(points, r=float(support_radius.max()))
-    counts = np.array([len(f) for f in found], np.int64)
+    pairs = cKDTree(points).sparse_distance_matrix(tree, float(support_radius.max()),
+                                                   output_type="ndarray")
+    pairs = pairs[np.lexsort((pairs["j"], pairs["i"]))]
+    local, nodes = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    counts = np.bincount(local, minlength=m).astype(np.int64)
     offsets = np.zeros(m + 1, np.int64)
     np.cumsum(counts, out=offsets[1:])
-    nodes = np.concatenate([np.asarray(f, np.int64) for f in found] or [np.zeros(0, np.int64)])
-    local = np.repeat(np.arange(m), counts)
-    base = weight(np.linalg.norm(points[local] - rest_position[nodes], axis=1)
-                  / support_radius[nodes])
+    base = weight(pairs["v"] / support_radius[nodes])
     base *= visible_from_anchor(nbr, offsets, nodes, anchor)
     total = np.bincount(local, weights=base, minlength=m)
     out = np.zeros((m, 6))

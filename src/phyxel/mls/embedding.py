@@ -42,25 +42,27 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
     """Embed rest-space points (m, 3) [m] in the nodes of their own body whose support
     h_j covers them; a point no support reaches takes its nearest node."""
     m = len(points)
-    rows: list[np.ndarray] = [np.empty(0, np.int64)] * m
+    point_rows, node_rows = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for body in np.unique(point_body):
         members = np.flatnonzero(node_body == body)
         pts = np.flatnonzero(point_body == body)
         tree = cKDTree(rest_position[members])
         h = support_radius[members]
-        found = tree.query_ball_point(points[pts], r=float(h.max()))
-        _, nearest = tree.query(points[pts])
-        for local, hits in enumerate(found):
-            hits = np.asarray(hits, dtype=np.int64)
-            dist = np.linalg.norm(rest_position[members[hits]] - points[pts[local]], axis=1)
-            keep = hits[dist < h[hits]]
-            if len(keep) == 0:
-                keep = np.array([nearest[local]])
-            rows[pts[local]] = members[np.sort(keep)]
-    counts = np.array([len(r) for r in rows], dtype=np.int64)
+        # every (point, node) pair within the largest support, found in C, then each
+        # node's own support applied; a point no support reaches takes its nearest node
+        pairs = cKDTree(points[pts]).sparse_distance_matrix(tree, float(h.max()),
+                                                            output_type="ndarray")
+        pairs = pairs[pairs["v"] < h[pairs["j"]]]
+        lonely = np.setdiff1d(np.arange(len(pts)), pairs["i"])
+        _, nearest = tree.query(points[pts[lonely]]) if len(lonely) else (None, [])
+        point_rows += [pts[pairs["i"]], pts[lonely]]
+        node_rows += [members[pairs["j"]], members[np.asarray(nearest, np.int64)]]
+    point_of, node_of = np.concatenate(point_rows), np.concatenate(node_rows)
+    order = np.lexsort((node_of, point_of))
+    counts = np.bincount(point_of, minlength=m).astype(np.int64)
     offsets = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    indices = (np.concatenate(rows) if m else np.empty(0, np.int64)).astype(np.int32)
+    indices = node_of[order].astype(np.int32)
     weight = np.empty(len(indices))
     _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight)
     source = np.repeat(np.arange(m), counts)
