@@ -194,3 +194,28 @@ def test_a_front_that_shrinks_to_a_point_terminates():
     tiny = _open([[0, 0, 0], [0.001, 0.001, 0], [0.002, 0, 0]])
     assert contracted(tiny, 0.005)
     assert not contracted(_open([[0, 0, 0], [0.01, 0.01, 0], [0.02, 0, 0]]), 0.005)
+
+
+def test_fracture_interval_keeps_a_rayleigh_speed_crack_within_the_step_cap():
+    """The stage runs every k steps: a crack at the Rayleigh speed c_R (the limit of a real
+    crack) advances at most one step cap per update in k steps, and k is the largest such."""
+    from scipy.optimize import brentq
+
+    from phyxel.fracture.propagation import STEP_CAP
+
+    scene = _bar_scene((0.0, 0.0, 0.0), 0.035)
+    sim = Simulation(scene)
+    model, nodes = sim.model, sim.nodes
+    nu = 0.3
+    shear = np.sqrt(1.0e5 / (2 * (1 + nu)) / 1000.0)
+    kappa2 = (1 - 2 * nu) / (2 * (1 - nu))  # (c_s / c_p)²
+    # the exact Rayleigh speed: the root ξ = c_R / c_s of (2 − ξ²)² = 4 √(1 − κ²ξ²) √(1 − ξ²)
+    xi = brentq(lambda x: (2 - x * x) ** 2 - 4 * np.sqrt(1 - kappa2 * x * x)
+                * np.sqrt(1 - x * x), 0.5, 0.999)
+    c_r = xi * shear
+    assert scene.materials["glass"].rayleigh_speed == pytest.approx(c_r, rel=2e-3)
+    c_r = scene.materials["glass"].rayleigh_speed
+    cap = STEP_CAP * nodes.spacing.min()
+    k = model.fracture_interval
+    assert k >= 1
+    assert k * model.time_step * c_r <= cap < (k + 1) * model.time_step * c_r
