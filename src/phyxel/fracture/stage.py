@@ -158,19 +158,20 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     relaxed. Returns the stress (k, 6), the node nearest each probe (−1: none covers it)
     and the node nearest each crack node."""
     nodes = world.nodes
-    probes, nearest = [], []
-    for f in world.fronts:
-        has = np.linalg.norm(f.direction, axis=1) > 0
-        away = np.where(has[:, None], f.direction, f.nodes - f.nodes.mean(axis=0))
-        length = np.linalg.norm(away, axis=1, keepdims=True)
-        away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
-        _, closest = world.rest_tree.query(f.nodes)
-        nearest.append(closest)
-        probes.append(f.nodes + AHEAD * nodes.spacing[closest, None] * away)
+    points = np.concatenate([f.nodes for f in world.fronts])
+    direction = np.concatenate([f.direction for f in world.fronts])
+    centre = np.concatenate([np.broadcast_to(f.nodes.mean(axis=0), f.nodes.shape)
+                             for f in world.fronts])
+    has = np.linalg.norm(direction, axis=1) > 0
+    away = np.where(has[:, None], direction, points - centre)  # a new loop grows outwards
+    length = np.linalg.norm(away, axis=1, keepdims=True)
+    away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
+    _, closest = world.rest_tree.query(points)
+    probes = points + AHEAD * nodes.spacing[closest, None] * away
     stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
                                    nodes.support_radius, world.buffers.stress,
-                                   np.concatenate(probes))
-    return stress, anchor, np.concatenate(nearest)
+                                   probes)
+    return stress, anchor, closest
 
 
 def _sweep(world, move, snap: float, work: _StepWork) -> bool:

@@ -80,48 +80,47 @@ def merge_ends(fronts: list[CrackFront], snap: float,
     while changed:
         changed = False
         ends = [(f, e) for f in fronts if not f.closed and f.count >= 2 for e in (0, 1)]
-        for p in range(len(ends)):
+        if len(ends) < 2:
+            break
+        points = np.array([f.nodes[0 if e == 0 else f.count - 1] for f, e in ends])
+        close = np.linalg.norm(points[:, None] - points[None], axis=2) <= snap
+        for p, q in zip(*np.nonzero(np.triu(close, 1)), strict=True):
             fa, ea = ends[p]
-            for q in range(p + 1, len(ends)):
-                fb, eb = ends[q]
-                ia = 0 if ea == 0 else fa.count - 1
-                ib = 0 if eb == 0 else fb.count - 1
-                if np.linalg.norm(fa.nodes[ia] - fb.nodes[ib]) > snap:
-                    continue
-                if fa is fb and fa.count < 4:
-                    continue
-                if not _approaching(fa, ea, fb, eb):
-                    continue
-                meet = 0.5 * (fa.nodes[ia] + fb.nodes[ib])
-                log.debug("merge: crack %d end %d with crack %d end %d at %s (%s)", fa.crack, ea,
-                          fb.crack, eb, np.round(meet, 4), "loop" if fa is fb else "join")
-                if fa is fb:
-                    fa.nodes[0] = meet
-                    fa.nodes = fa.nodes[:-1]
-                    fa.direction, fa.active = fa.direction[:-1], fa.active[:-1]
-                    fa.travel = fa.travel[:-1]
-                    fa.closed = True
-                    fa.ends = np.full(2, -1, np.int64)
-                    merged = fa
-                else:
-                    if fa.crack != fb.crack:
-                        relabel(fa.crack, fb.crack)
-                        fb.crack = fa.crack
-                    head = _oriented(fa, ea, first=False)  # the meeting end last
-                    tail = _oriented(fb, eb, first=True)   # the meeting end first
-                    merged = CrackFront(
-                        np.concatenate([head.nodes[:-1], meet[None], tail.nodes[1:]]),
-                        False, fa.crack,
-                        np.concatenate([head.direction[:-1],
-                                        0.5 * (head.direction[-1:] + tail.direction[:1]),
-                                        tail.direction[1:]]),
-                        np.concatenate([head.active[:-1], [True], tail.active[1:]]),
-                        np.concatenate([head.travel[:-1], [np.inf], tail.travel[1:]]),
-                        [head.ends[0], tail.ends[1]])
-                    fronts = [f for f in fronts if f is not fa and f is not fb] + [merged]
-                merges += 1
-                changed = True
-                break
-            if changed:
-                break
+            fb, eb = ends[q]
+            ia = 0 if ea == 0 else fa.count - 1
+            ib = 0 if eb == 0 else fb.count - 1
+            if fa is fb and fa.count < 4:
+                continue
+            if not _approaching(fa, ea, fb, eb):
+                continue
+            meet = 0.5 * (fa.nodes[ia] + fb.nodes[ib])
+            log.debug("merge: crack %d end %d with crack %d end %d at %s (%s)", fa.crack, ea,
+                      fb.crack, eb, np.round(meet, 4), "loop" if fa is fb else "join")
+            if fa is fb:
+                fa.nodes[0] = meet
+                fa.nodes = fa.nodes[:-1]
+                fa.direction, fa.active = fa.direction[:-1], fa.active[:-1]
+                fa.travel = fa.travel[:-1]
+                fa.closed = True
+                fa.ends = np.full(2, -1, np.int64)
+                merged = fa
+            else:
+                if fa.crack != fb.crack:
+                    relabel(fa.crack, fb.crack)
+                    fb.crack = fa.crack
+                head = _oriented(fa, ea, first=False)  # the meeting end last
+                tail = _oriented(fb, eb, first=True)   # the meeting end first
+                merged = CrackFront(
+                    np.concatenate([head.nodes[:-1], meet[None], tail.nodes[1:]]),
+                    False, fa.crack,
+                    np.concatenate([head.direction[:-1],
+                                    0.5 * (head.direction[-1:] + tail.direction[:1]),
+                                    tail.direction[1:]]),
+                    np.concatenate([head.active[:-1], [True], tail.active[1:]]),
+                    np.concatenate([head.travel[:-1], [np.inf], tail.travel[1:]]),
+                    [head.ends[0], tail.ends[1]])
+                fronts = [f for f in fronts if f is not fa and f is not fb] + [merged]
+            merges += 1
+            changed = True
+            break
     return fronts, merges
