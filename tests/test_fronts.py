@@ -138,3 +138,50 @@ def test_an_interior_front_crossing_the_surface_splits_into_an_open_front():
     assert split_at_surface(front, np.zeros(24, bool), crossing) == []
     two = split_at_surface(front, np.abs(nodes[:, 1]) > 0.03, crossing)
     assert len(two) == 2  # a band through the middle cuts the loop into two open fronts
+
+
+def _area(triangles):
+    t = np.asarray(triangles).reshape(-1, 3, 3)
+    return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
+
+
+def _polygon_area(nodes):
+    x, y = nodes[:, 0], nodes[:, 1]
+    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def test_resampling_patches_the_surface_between_the_old_and_the_new_front():
+    """Spline insertion moves the front off its old chords: the patches cover exactly the
+    area between the two polylines (the swept surface ended at the old one), and removing
+    a crowded node patches the corner the new chord cuts off."""
+    square = np.array([[1.0, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]])
+    patches: list = []
+    out = resample_front(CrackFront(square, closed=True, crack=0), spacing=0.2, patches=patches)
+    assert out.count > 20 and len(patches) > 0
+    np.testing.assert_allclose(_polygon_area(square) + _area(patches), _polygon_area(out.nodes),
+                               rtol=1e-12)
+    crowded = np.array([[0.0, 0, 0], [0.05, 0.02, 0], [0.1, 0, 0], [0.3, 0, 0], [0.3, 0.3, 0]])
+    patches = []
+    out = resample_front(CrackFront(crowded, closed=False, crack=0), spacing=0.3, patches=patches)
+    assert out.count == 4
+    np.testing.assert_allclose(_area(patches), 0.5 * 0.1 * 0.02, rtol=1e-12)
+
+
+def test_a_segment_through_the_shared_edge_of_two_triangles_hits_one_of_them():
+    """Crack surfaces are triangle fans and strips: a node pair whose segment passes exactly
+    through a shared edge (which happens on regular node grids) must still be cut."""
+    from phyxel.fracture.queries import crack_crossings
+    from phyxel.fracture.surface import CrackSet, CrackSurface
+
+    a, b, c, d = (np.array(p, float) for p in ([0, 0.06, 0], [0, 0.01, 0], [0, 0.03, 0.04],
+                                                [0, 0.03, -0.04]))
+    cracks = CrackSet([CrackSurface(np.array([[a, b, c], [a, d, b]]))])
+    rng = np.random.default_rng(3)
+    points = a + rng.random((200, 1)) * (b - a)  # on the shared edge a–b
+    offsets = rng.normal(size=(200, 3)) * 0.02
+    offsets[:, 0] = np.abs(offsets[:, 0]) + 1e-3
+    t, hit, _ = crack_crossings(cracks, points - offsets, points + offsets,
+                                np.full(200, -1))
+    assert (hit == 0).all()
+    symmetric = np.array([[-0.019, 0.0172, 0.0172], [0.019, 0.0172, -0.0172]])
+    assert crack_crossings(cracks, symmetric[:1], symmetric[1:], np.array([-1]))[1][0] == 0

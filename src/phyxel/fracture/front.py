@@ -120,21 +120,26 @@ def sweep_triangles(old: np.ndarray, new: np.ndarray, closed: bool,
     return np.asarray(tris, float).reshape(-1, 3, 3)
 
 
-def resample_front(front: CrackFront, spacing: float, passes: int = 8) -> CrackFront:
+def resample_front(front: CrackFront, spacing: float, passes: int = 8,
+                   patches: list | None = None) -> CrackFront:
     """Insert crack nodes (cubic Catmull–Rom spline through the neighbours) where adjacent
     nodes are farther apart than ``spacing`` and remove nodes whose neighbours crowd them
-    (closer than spacing/3), keeping end nodes of open fronts (§3.2, Fig. 3)."""
+    (closer than spacing/3), keeping end nodes of open fronts (§3.2, Fig. 3).
+
+    The surface swept so far ends at the old polyline; the next sweep starts at the new one.
+    The triangles between the two (a fan over each spline bulge, a triangle over each removed
+    node's corner) are appended to ``patches`` so the surface stays closed."""
     for _ in range(passes):
         gaps = np.linalg.norm(np.diff(front.nodes, axis=0, append=front.nodes[:1]), axis=1)
         if not front.closed:
             gaps = gaps[:-1]
         if len(gaps) == 0 or gaps.max() <= spacing * (1 + 1e-9):
             break
-        front = _insert(front, spacing)
-    return _thin(front, spacing)
+        front = _insert(front, spacing, patches)
+    return _thin(front, spacing, patches)
 
 
-def _insert(front: CrackFront, spacing: float) -> CrackFront:
+def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
     nodes, direction, active, travel = front.nodes, front.direction, front.active, front.travel
     k = len(nodes)
     out_nodes, out_dir, out_active, out_travel = [], [], [], []
@@ -154,17 +159,22 @@ def _insert(front: CrackFront, spacing: float) -> CrackFront:
         # at open ends, extrapolate linearly so straight fronts stay uniformly spaced
         p0 = nodes[(i - 1) % k] if (front.closed or i > 0) else 2 * nodes[i] - nodes[j]
         p3 = nodes[(j + 1) % k] if (front.closed or j < k - 1) else 2 * nodes[j] - nodes[i]
+        bulge = [nodes[i]]
         for s in range(1, pieces):
             u = s / pieces
-            out_nodes.append(_catmull_rom(p0, nodes[i], nodes[j], p3, u))
+            bulge.append(_catmull_rom(p0, nodes[i], nodes[j], p3, u))
+            out_nodes.append(bulge[-1])
             out_dir.append((1 - u) * direction[i] + u * direction[j])
             out_active.append(active[i] or active[j])
             out_travel.append(np.inf)  # a new node emits surfels at once: no hole
+        if patches is not None:  # the fan from node i over the spline bulge off the chord
+            bulge.append(nodes[j])
+            patches.extend([bulge[0], bulge[s], bulge[s + 1]] for s in range(1, pieces))
     return CrackFront(np.asarray(out_nodes), front.closed, front.crack, np.asarray(out_dir),
                       np.asarray(out_active), np.asarray(out_travel), front.ends)
 
 
-def _thin(front: CrackFront, spacing: float) -> CrackFront:
+def _thin(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
     nodes = front.nodes
     keep = np.ones(len(nodes), bool)
     for i in range(len(nodes)):
@@ -178,6 +188,8 @@ def _thin(front: CrackFront, spacing: float) -> CrackFront:
                 and np.linalg.norm(nodes[next_i] - nodes[i]) < spacing / 3
                 and keep.sum() > 3):
             keep[i] = False
+            if patches is not None:  # the corner the chord prev → next cuts off
+                patches.append([nodes[prev_i], nodes[i], nodes[next_i]])
     return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
                       front.active[keep], front.travel[keep], front.ends)
 

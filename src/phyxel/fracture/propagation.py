@@ -45,6 +45,8 @@ class Move:
     outside: np.ndarray
     surface_point: np.ndarray
     attach: np.ndarray
+    target: np.ndarray | None = None
+    """Where each node's sweep ended (set by the caller's sweep)."""
 
 
 def smooth_along(values: np.ndarray, closed: bool, passes: int) -> np.ndarray:

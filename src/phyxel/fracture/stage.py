@@ -23,7 +23,7 @@ from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.fracture.surfels import emit_surfels, visibility_points
-from phyxel.fracture.topology import contracted, merge_ends, split
+from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
 
@@ -129,22 +129,28 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             move.front.nodes = move.old
             continue
         work.points.append(move.old)
-        pieces = split(move)
+        ends: list = []
+        pieces = split(move, ends)
+        _add_triangles(world, move.front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
         if pieces:  # a loop that opens, or a front cut in several pieces, is a split
             opened = move.front.closed and not pieces[0].closed
             world.fracture_events.splits += len(pieces) - 1 + int(opened)
         for piece in pieces:
             if contracted(piece, d):
                 world.fracture_events.terminated += 1
+                _add_triangles(world, piece.crack, closing_triangles(piece), work)
                 work.points.append(piece.nodes)
             else:
                 kept.append(piece)
         if not pieces:
             world.fracture_events.terminated += 1
-    kept, merges = merge_ends(kept, float(snap.min()), lambda keep, drop: _join(world, keep,
-                                                                                drop))
+    joints: list = []
+    kept, merges = merge_ends(kept, float(snap.min()),
+                              lambda keep, drop: _join(world, keep, drop), joints)
     world.fracture_events.merges += merges
-    world.fronts = [resample_front(f, _radius(world, f)) for f in kept]
+    for crack, triangles in joints:
+        _add_triangles(world, crack, triangles, work)
+    world.fronts = [_resampled(world, f, work) for f in kept]
     if work.points:
         for f in world.fronts:
             work.points.append(f.nodes)
@@ -184,13 +190,29 @@ def _sweep(world, move, snap: float, work: _StepWork) -> bool:
         geometry = world.model.bodies[_body_of(world, move.front)]
         out = boundary_gradient(geometry, target[at_boundary], 1e-3 * snap)
         target[at_boundary] += 0.5 * snap * out
+    move.target = target
     triangles = sweep_triangles(move.old, target, move.front.closed, tolerance=1e-4 * snap)
-    if len(triangles):
-        surface = world.crack_surfaces[move.front.crack]
-        surface.triangles = np.concatenate([surface.triangles, triangles])
-        work.triangles.append(triangles)
-        work.cracks.append(np.full(len(triangles), move.front.crack, np.int32))
+    _add_triangles(world, move.front.crack, triangles, work)
     return len(triangles) > 0
+
+
+def _resampled(world, front: CrackFront, work: _StepWork) -> CrackFront:
+    """The front resampled at its surfel spacing, the patches between its old and new
+    polylines added to its crack's surface."""
+    patches: list = []
+    out = resample_front(front, _radius(world, front), patches=patches)
+    _add_triangles(world, front.crack, np.asarray(patches, float).reshape(-1, 3, 3), work)
+    return out
+
+
+def _add_triangles(world, crack: int, triangles: np.ndarray, work: _StepWork) -> None:
+    """Grow crack ``crack``'s surface by ``triangles`` (k, 3, 3), this step's change."""
+    if len(triangles) == 0:
+        return
+    surface = world.crack_surfaces[crack]
+    surface.triangles = np.concatenate([surface.triangles, triangles])
+    work.triangles.append(triangles)
+    work.cracks.append(np.full(len(triangles), crack, np.int32))
 
 
 def _join(world, keep: int, drop: int) -> None:
@@ -248,8 +270,10 @@ def _start_crack(world, site: Site, cracks: CrackSet, work: _StepWork,
     move = classify([front], [centre], lambda f, g=model.bodies[body]: g, cracks,
                     np.array([spacing]), gradient_step=1e-3 * spacing)[0]
     _sweep(world, move, spacing, work)
-    pieces = [p for p in split(move) if not contracted(p, spacing)]
-    world.fronts.extend(resample_front(p, spacing) for p in pieces)
+    ends: list = []
+    pieces = [p for p in split(move, ends) if not contracted(p, spacing)]
+    _add_triangles(world, crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
+    world.fronts.extend(_resampled(world, p, work) for p in pieces)
     work.points.append(front.nodes)
     log.info("crack %d starts at %s (σ₁ = %.3g Pa, %s)", crack, np.round(site.point, 4),
              site.stress, "surface" if any(not p.closed for p in pieces) else "interior")

@@ -14,15 +14,19 @@ import numpy as np
 from phyxel.fracture.front import CrackFront, split_at_surface
 from phyxel.fracture.propagation import Move
 
-__all__ = ["split", "contracted", "merge_ends"]
+__all__ = ["closing_triangles", "split", "contracted", "merge_ends"]
 
 log = logging.getLogger(__name__)
 
 
-def split(move: Move) -> list[CrackFront]:
+def split(move: Move, patches: list | None = None) -> list[CrackFront]:
     """The pieces of a moved front: runs of inside nodes, each ended by the surface points
     of its outside neighbours; the end nodes of open fronts always lie on a surface, so an
-    open front's own ends are re-derived every step (projected back onto their surface)."""
+    open front's own ends are re-derived every step (projected back onto their surface).
+
+    A new end node sits on the surface, while the sweep of its outside node went to
+    ``move.target`` (beyond the boundary): the triangle between the inside node, the end
+    node and that target is appended to ``patches``, so no gap opens beside the end."""
     front = move.front
     front.nodes = move.new.copy()
     inside = ~move.outside
@@ -35,6 +39,8 @@ def split(move: Move) -> list[CrackFront]:
                 move.attach[row] = front.ends[0 if row == 0 else 1]
 
     def crossing(i, o):
+        if patches is not None and move.target is not None:
+            patches.append([move.new[i], move.surface_point[o], move.target[o]])
         return move.surface_point[o], int(move.attach[o])
 
     return split_at_surface(front, inside, crossing)
@@ -47,6 +53,18 @@ def contracted(front: CrackFront, snap: float) -> bool:
         return True
     extent = front.nodes.max(axis=0) - front.nodes.min(axis=0)
     return float(np.linalg.norm(extent)) <= snap
+
+
+def closing_triangles(front: CrackFront) -> np.ndarray:
+    """(k, 3, 3) the fan from a terminating front's centroid over its polyline (and the chord
+    between the ends of an open one): the last patch of its surface, so the point the front
+    contracted to leaves no hole for node pairs to couple through."""
+    nodes = front.nodes
+    if front.count < 2:
+        return np.zeros((0, 3, 3))
+    centre = nodes.mean(axis=0)
+    ring = np.roll(nodes, -1, axis=0)  # the closing edge last→first, a chord if open
+    return np.stack([np.broadcast_to(centre, nodes.shape), nodes, ring], axis=1)
 
 
 def _approaching(a: CrackFront, a_end: int, b: CrackFront, b_end: int) -> bool:
@@ -69,12 +87,15 @@ def _oriented(front: CrackFront, end: int, first: bool) -> CrackFront:
                       front.travel[::-1].copy(), front.ends[::-1].copy())
 
 
-def merge_ends(fronts: list[CrackFront], snap: float,
-               relabel) -> tuple[list[CrackFront], int]:
+def merge_ends(fronts: list[CrackFront], snap: float, relabel,
+               patches: list | None = None) -> tuple[list[CrackFront], int]:
     """Merging (§3.3, Fig. 5b): two end nodes within d that approach each other are joined at
     their average position; two fronts become one, or one front closes into a loop.
     ``relabel(keep, drop)`` is told when fronts of two different cracks join (the caller
-    merges their surfaces). Returns the fronts and the number of merges."""
+    merges their surfaces). The two triangles between each old end node, its neighbour and
+    the meeting point are appended to ``patches`` (with the crack they belong to), so the
+    surface stays closed where the front was rejoined. Returns the fronts and the number
+    of merges."""
     merges = 0
     changed = True
     while changed:
@@ -94,6 +115,11 @@ def merge_ends(fronts: list[CrackFront], snap: float,
             if not _approaching(fa, ea, fb, eb):
                 continue
             meet = 0.5 * (fa.nodes[ia] + fb.nodes[ib])
+            if patches is not None:
+                na = fa.nodes[1 if ea == 0 else fa.count - 2]
+                nb = fb.nodes[1 if eb == 0 else fb.count - 2]
+                patches.append((fa.crack, np.array([[na, fa.nodes[ia], meet],
+                                                    [nb, fb.nodes[ib], meet]])))
             log.debug("merge: crack %d end %d with crack %d end %d at %s (%s)", fa.crack, ea,
                       fb.crack, eb, np.round(meet, 4), "loop" if fa is fb else "join")
             if fa is fb:

@@ -218,6 +218,12 @@ def deform_points(offsets, indices, w, P, Pn, X, u, G, out_x, out_n):
             out_n[p, 2] = n2
 
 
+EDGE_SLACK = 1e-9
+"""Barycentric slack of the segment–triangle tests: a segment through the shared edge of two
+triangles must hit one of them, whatever the rounding (otherwise a crack surface leaks along
+its edges)."""
+
+
 @njit
 def segment_triangle(p0, p1, a, b, c, out_point):
     """Intersection parameter t ∈ [0, 1] of the segment p0→p1 with triangle abc, or −1
@@ -232,11 +238,11 @@ def segment_triangle(p0, p1, a, b, c, out_point):
     inv = 1.0 / det
     tv = p0 - a
     u = np.dot(tv, pv) * inv
-    if u < 0.0 or u > 1.0:
+    if u < -EDGE_SLACK or u > 1.0 + EDGE_SLACK:
         return -1.0
     qv = np.cross(tv, e1)
     v = np.dot(d, qv) * inv
-    if v < 0.0 or u + v > 1.0:
+    if v < -EDGE_SLACK or u + v > 1.0 + EDGE_SLACK:
         return -1.0
     t = np.dot(e2, qv) * inv
     if t < 0.0 or t > 1.0:
@@ -291,11 +297,11 @@ def _segment_hits_triangle(p, q, tri, out_point):
     inv = 1.0 / det
     tx, ty, tz = p[0] - tri[0, 0], p[1] - tri[0, 1], p[2] - tri[0, 2]
     u = (tx * px_ + ty * py_ + tz * pz_) * inv
-    if u < 0.0 or u > 1.0:
+    if u < -EDGE_SLACK or u > 1.0 + EDGE_SLACK:
         return -1.0
     qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x
     v = (dx * qx + dy * qy + dz * qz) * inv
-    if v < 0.0 or u + v > 1.0:
+    if v < -EDGE_SLACK or u + v > 1.0 + EDGE_SLACK:
         return -1.0
     t = (e2x * qx + e2y * qy + e2z * qz) * inv
     if t < 0.0 or t > 1.0:
