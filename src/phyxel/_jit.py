@@ -6,16 +6,36 @@ run of a process does not compile again. ``NUMBA_DISABLE_JIT=1`` turns every ker
 into plain Python, for debugging and coverage; numba honours that variable itself.
 
 ``PHYXEL_THREADS`` caps the number of threads the parallel kernels use.
+
+numba checks a cached kernel against its own source file only, not against the kernels it
+calls from other files, so an edit to a shared helper could leave stale machine code in
+use. The cache therefore lives in a folder named after a hash of all of phyxel's sources
+(under ``$XDG_CACHE_HOME/phyxel/numba``, or ``NUMBA_CACHE_DIR`` when that is set).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numba
 from numba import prange
 
 __all__ = ["njit", "njit_parallel", "prange", "set_threads"]
+
+def _source_hash() -> str:
+    digest = hashlib.sha1()
+    for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    _home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    # through the environment, so numba's own re-reads of its configuration keep it
+    os.environ["NUMBA_CACHE_DIR"] = str(_home / "phyxel" / "numba" / _source_hash())
+    numba.config.reload_config()
 
 _OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": False}
 
