@@ -9,7 +9,7 @@ into plain Python, for debugging and coverage; numba honours that variable itsel
 
 numba checks a cached kernel against its own source file only, not against the kernels it
 calls from other files, so an edit to a shared helper could leave stale machine code in
-use. The cache therefore lives in a folder named after a hash of all of phyxel's sources
+use. The cache therefore lives in a folder named after a hash of all of phyxel's kernel sources
 (under ``$XDG_CACHE_HOME/phyxel/numba``, or ``NUMBA_CACHE_DIR`` when that is set).
 """
 
@@ -27,7 +27,9 @@ __all__ = ["njit", "njit_parallel", "prange", "set_threads"]
 def _source_hash() -> str:
     digest = hashlib.sha1()
     for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
-        digest.update(path.read_bytes())
+        text = path.read_bytes()
+        if b"@njit" in text:  # the files with kernels; edits elsewhere keep the cache
+            digest.update(text)
     return digest.hexdigest()[:16]
 
 
