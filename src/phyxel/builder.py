@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
-from phyxel.fracture.index import GrowingIndex
+from phyxel.fracture.propagation import STEP_CAP
 from phyxel.fracture.stage import FractureEvents
 from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
@@ -60,7 +60,6 @@ class World:
     boundary_surfels: int = 0
     fracture_rng: np.random.Generator = field(default_factory=np.random.default_rng)
     fracture_events: FractureEvents = field(default_factory=FractureEvents)
-    surfel_index: GrowingIndex = field(default_factory=GrowingIndex)
     crack_set: tuple | None = None
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None
@@ -209,6 +208,7 @@ def build_world(scene) -> World:
         bodies=tuple(s.geometry for s in samples),
         surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
         crack_samples=scene.simulation.crack_samples,
+        fracture_interval=fracture_interval(materials, nodes, frame_time / substeps),
         contact_friction=scene.simulation.contact_friction,
         self_contact=scene.simulation.self_contact,
         rigid_fragment_nodes=scene.simulation.rigid_fragment_nodes,
@@ -218,6 +218,22 @@ def build_world(scene) -> World:
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
                  rest_tree=cKDTree(nodes.rest_position), boundary_surfels=surfels.count,
                  fracture_rng=np.random.default_rng([scene.simulation.seed, 1]))
+
+
+def fracture_interval(materials, nodes: Nodes, dt: float) -> int:
+    """Time steps per fracture update: the most steps in which a crack running at the
+    Rayleigh speed c_R, the limit of a real crack (Freund 1990), still advances no more than
+    one propagation step cap (``STEP_CAP`` node spacings). Crack fronts are resolved at that
+    cap anyway, and the stage's cost is per update, not per simulated second."""
+    breakable = [i for i, m in enumerate(materials) if math.isfinite(m.fracture_threshold)]
+    if not breakable or dt <= 0.0:
+        return 1
+    speed = max(materials[i].rayleigh_speed for i in breakable)
+    members = np.isin(nodes.material, breakable)
+    if speed <= 0.0 or not members.any():
+        return 1
+    spacing = float(nodes.spacing[members].min())
+    return max(1, int(STEP_CAP * spacing / (speed * dt)))
 
 
 def _initiation_thresholds(model: Model, nodes: Nodes, nbr: Neighborhood) -> np.ndarray:

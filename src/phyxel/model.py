@@ -52,6 +52,8 @@ class Model:
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
     surfel_spacing : (b,) mean boundary surfel radius per body [m];
     crack_samples : random points per step tested for crack initiation;
+    fracture_interval : time steps per fracture update (the stage runs every this many
+    steps with their summed Δt; see ``builder.fracture_interval``);
     contact_friction : Coulomb coefficient between parts; self_contact : far-apart parts of
     one piece collide too; rigid_fragment_nodes : pieces with fewer nodes move rigidly (0: off).
     """
@@ -80,6 +82,7 @@ class Model:
     bodies: tuple[BodyGeometry, ...]
     surfel_spacing: np.ndarray
     crack_samples: int = 0
+    fracture_interval: int = 1
     contact_friction: float = 0.5
     self_contact: bool = False
     rigid_fragment_nodes: int = 8

@@ -14,6 +14,7 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
 from phyxel.fracture.initiation import Site, find_sites, new_front
@@ -22,7 +23,7 @@ from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.fracture.surfels import emit_surfels, visibility_points
-from phyxel.fracture.topology import contracted, merge_ends, split
+from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
 
@@ -128,22 +129,28 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             move.front.nodes = move.old
             continue
         work.points.append(move.old)
-        pieces = split(move)
+        ends: list = []
+        pieces = split(move, ends)
+        _add_triangles(world, move.front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
         if pieces:  # a loop that opens, or a front cut in several pieces, is a split
             opened = move.front.closed and not pieces[0].closed
             world.fracture_events.splits += len(pieces) - 1 + int(opened)
         for piece in pieces:
             if contracted(piece, d):
                 world.fracture_events.terminated += 1
+                _add_triangles(world, piece.crack, closing_triangles(piece), work)
                 work.points.append(piece.nodes)
             else:
                 kept.append(piece)
         if not pieces:
             world.fracture_events.terminated += 1
-    kept, merges = merge_ends(kept, float(snap.min()), lambda keep, drop: _join(world, keep,
-                                                                                drop))
+    joints: list = []
+    kept, merges = merge_ends(kept, float(snap.min()),
+                              lambda keep, drop: _join(world, keep, drop), joints)
     world.fracture_events.merges += merges
-    world.fronts = [resample_front(f, _radius(world, f)) for f in kept]
+    for crack, triangles in joints:
+        _add_triangles(world, crack, triangles, work)
+    world.fronts = [_resampled(world, f, work) for f in kept]
     if work.points:
         for f in world.fronts:
             work.points.append(f.nodes)
@@ -157,19 +164,20 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     relaxed. Returns the stress (k, 6), the node nearest each probe (−1: none covers it)
     and the node nearest each crack node."""
     nodes = world.nodes
-    probes, nearest = [], []
-    for f in world.fronts:
-        has = np.linalg.norm(f.direction, axis=1) > 0
-        away = np.where(has[:, None], f.direction, f.nodes - f.nodes.mean(axis=0))
-        length = np.linalg.norm(away, axis=1, keepdims=True)
-        away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
-        _, closest = world.rest_tree.query(f.nodes)
-        nearest.append(closest)
-        probes.append(f.nodes + AHEAD * nodes.spacing[closest, None] * away)
+    points = np.concatenate([f.nodes for f in world.fronts])
+    direction = np.concatenate([f.direction for f in world.fronts])
+    centre = np.concatenate([np.broadcast_to(f.nodes.mean(axis=0), f.nodes.shape)
+                             for f in world.fronts])
+    has = np.linalg.norm(direction, axis=1) > 0
+    away = np.where(has[:, None], direction, points - centre)  # a new loop grows outwards
+    length = np.linalg.norm(away, axis=1, keepdims=True)
+    away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
+    _, closest = world.rest_tree.query(points)
+    probes = points + AHEAD * nodes.spacing[closest, None] * away
     stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
                                    nodes.support_radius, world.buffers.stress,
-                                   np.concatenate(probes))
-    return stress, anchor, np.concatenate(nearest)
+                                   probes)
+    return stress, anchor, closest
 
 
 def _sweep(world, move, snap: float, work: _StepWork) -> bool:
@@ -182,13 +190,29 @@ def _sweep(world, move, snap: float, work: _StepWork) -> bool:
         geometry = world.model.bodies[_body_of(world, move.front)]
         out = boundary_gradient(geometry, target[at_boundary], 1e-3 * snap)
         target[at_boundary] += 0.5 * snap * out
+    move.target = target
     triangles = sweep_triangles(move.old, target, move.front.closed, tolerance=1e-4 * snap)
-    if len(triangles):
-        surface = world.crack_surfaces[move.front.crack]
-        surface.triangles = np.concatenate([surface.triangles, triangles])
-        work.triangles.append(triangles)
-        work.cracks.append(np.full(len(triangles), move.front.crack, np.int32))
+    _add_triangles(world, move.front.crack, triangles, work)
     return len(triangles) > 0
+
+
+def _resampled(world, front: CrackFront, work: _StepWork) -> CrackFront:
+    """The front resampled at its surfel spacing, the patches between its old and new
+    polylines added to its crack's surface."""
+    patches: list = []
+    out = resample_front(front, _radius(world, front), patches=patches)
+    _add_triangles(world, front.crack, np.asarray(patches, float).reshape(-1, 3, 3), work)
+    return out
+
+
+def _add_triangles(world, crack: int, triangles: np.ndarray, work: _StepWork) -> None:
+    """Grow crack ``crack``'s surface by ``triangles`` (k, 3, 3), this step's change."""
+    if len(triangles) == 0:
+        return
+    surface = world.crack_surfaces[crack]
+    surface.triangles = np.concatenate([surface.triangles, triangles])
+    work.triangles.append(triangles)
+    work.cracks.append(np.full(len(triangles), crack, np.int32))
 
 
 def _join(world, keep: int, drop: int) -> None:
@@ -214,7 +238,8 @@ def _initiate(world, work: _StepWork) -> None:
     model, nodes = world.model, world.nodes
     if not np.isfinite(nodes.threshold).any():
         return
-    sites = find_sites(world, world.fracture_rng, model.crack_samples)
+    # the same number of random samples per simulated second, whatever the update interval
+    sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval)
     if not sites:
         return
     cracks = _all_cracks(world)
@@ -245,8 +270,10 @@ def _start_crack(world, site: Site, cracks: CrackSet, work: _StepWork,
     move = classify([front], [centre], lambda f, g=model.bodies[body]: g, cracks,
                     np.array([spacing]), gradient_step=1e-3 * spacing)[0]
     _sweep(world, move, spacing, work)
-    pieces = [p for p in split(move) if not contracted(p, spacing)]
-    world.fronts.extend(resample_front(p, spacing) for p in pieces)
+    ends: list = []
+    pieces = [p for p in split(move, ends) if not contracted(p, spacing)]
+    _add_triangles(world, crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
+    world.fronts.extend(_resampled(world, p, work) for p in pieces)
     work.points.append(front.nodes)
     log.info("crack %d starts at %s (σ₁ = %.3g Pa, %s)", crack, np.round(site.point, 4),
              site.stress, "surface" if any(not p.closed for p in pieces) else "interior")
@@ -308,15 +335,18 @@ def _adapt(world, work: _StepWork) -> None:
     cell = 0.5 * float(nodes.support_radius.max())
     centres = (np.unique(np.floor(centres / cell), axis=0) + 0.5) * cell
     radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-    near_rows = np.unique(np.concatenate(
-        [np.asarray(h, np.int64) for h in world.rest_tree.query_ball_point(centres, r=radius)]
-        + [np.zeros(0, np.int64)]))
     near = np.zeros(nodes.count, bool)
-    near[near_rows] = True
+    near[cKDTree(centres).sparse_distance_matrix(world.rest_tree, radius,
+                                                 output_type="ndarray")["j"]] = True
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
                                swept, near, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
-    rows = world.surfel_index.query_ball(surfels.rest_position, centres, radius)
+    # the surfels embedded in a node near the change: every surfel pair that can cross a
+    # swept triangle has its node within `radius` of a centre
+    embedded = world.embedding
+    seen = np.zeros(surfels.count, bool)
+    seen[embedded.source()[near[embedded.indices]]] = True
+    rows = np.flatnonzero(seen)
     cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)
     emit_surfels(world, world.fronts, [_radius(world, f) for f in world.fronts],

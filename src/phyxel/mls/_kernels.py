@@ -218,6 +218,12 @@ def deform_points(offsets, indices, w, P, Pn, X, u, G, out_x, out_n):
             out_n[p, 2] = n2
 
 
+EDGE_SLACK = 1e-9
+"""Barycentric slack of the segment–triangle tests: a segment through the shared edge of two
+triangles must hit one of them, whatever the rounding (otherwise a crack surface leaks along
+its edges)."""
+
+
 @njit
 def segment_triangle(p0, p1, a, b, c, out_point):
     """Intersection parameter t ∈ [0, 1] of the segment p0→p1 with triangle abc, or −1
@@ -232,11 +238,11 @@ def segment_triangle(p0, p1, a, b, c, out_point):
     inv = 1.0 / det
     tv = p0 - a
     u = np.dot(tv, pv) * inv
-    if u < 0.0 or u > 1.0:
+    if u < -EDGE_SLACK or u > 1.0 + EDGE_SLACK:
         return -1.0
     qv = np.cross(tv, e1)
     v = np.dot(d, qv) * inv
-    if v < 0.0 or u + v > 1.0:
+    if v < -EDGE_SLACK or u + v > 1.0 + EDGE_SLACK:
         return -1.0
     t = np.dot(e2, qv) * inv
     if t < 0.0 or t > 1.0:
@@ -246,21 +252,30 @@ def segment_triangle(p0, p1, a, b, c, out_point):
     return t
 
 
+@njit(inline="always")
+def _distance(a, b):
+    return np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+
+
 @njit
 def distance_to_segments(x, segments):
-    """Shortest distance from point x to a set of segments (s, 2, 3); inf if there are none."""
-    best = np.inf
+    """Shortest distance from point x to a set of segments (s, 2, 3); inf if there are none.
+    Scalar arithmetic only: no temporaries in the loop (it runs for every partly cut pair)."""
+    best2 = np.inf
+    x0, x1, x2 = x[0], x[1], x[2]
     for s in range(segments.shape[0]):
-        a = segments[s, 0]
-        ab = segments[s, 1] - a
-        length2 = np.dot(ab, ab)
+        a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
+        b0, b1, b2 = segments[s, 1, 0] - a0, segments[s, 1, 1] - a1, segments[s, 1, 2] - a2
+        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+        length2 = b0 * b0 + b1 * b1 + b2 * b2
         t = 0.0
         if length2 > 0.0:
-            t = min(max(np.dot(x - a, ab) / length2, 0.0), 1.0)
-        dist = np.linalg.norm(x - (a + t * ab))
-        if dist < best:
-            best = dist
-    return best
+            t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
+        e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
+        dist2 = e0 * e0 + e1 * e1 + e2 * e2
+        if dist2 < best2:
+            best2 = dist2
+    return np.sqrt(best2)
 
 
 @njit(inline="always")
@@ -282,11 +297,11 @@ def _segment_hits_triangle(p, q, tri, out_point):
     inv = 1.0 / det
     tx, ty, tz = p[0] - tri[0, 0], p[1] - tri[0, 1], p[2] - tri[0, 2]
     u = (tx * px_ + ty * py_ + tz * pz_) * inv
-    if u < 0.0 or u > 1.0:
+    if u < -EDGE_SLACK or u > 1.0 + EDGE_SLACK:
         return -1.0
     qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x
     v = (dx * qx + dy * qy + dz * qz) * inv
-    if v < 0.0 or u + v > 1.0:
+    if v < -EDGE_SLACK or u + v > 1.0 + EDGE_SLACK:
         return -1.0
     t = (e2x * qx + e2y * qy + e2z * qz) * inv
     if t < 0.0 or t > 1.0:
@@ -316,14 +331,36 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
         if not source_mask[p]:
             continue
         hit = np.empty(3)
+        first = candidate_offsets[p]
+        count = candidate_offsets[p + 1] - first
+        if count == 0:
+            continue
+        # each candidate's plane (unnormalised normal, offset) and the side P_p is on: a
+        # pair whose node lies strictly on the same side cannot cross it
+        plane = np.empty((count, 4))
+        for q in range(count):
+            tri = triangles[candidates[first + q]]
+            e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
+            e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
+            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+            plane[q, 0], plane[q, 1], plane[q, 2] = nx, ny, nz
+            plane[q, 3] = nx * tri[0, 0] + ny * tri[0, 1] + nz * tri[0, 2]
+        side = np.empty(count)
+        for q in range(count):
+            side[q] = plane[q, 0] * P[p, 0] + plane[q, 1] * P[p, 1] + plane[q, 2] * P[p, 2] \
+                - plane[q, 3]
         for k in range(offsets[p], offsets[p + 1]):
             j = indices[k]
             best = weight_inout[k]
             if best <= 0.0:
                 continue
-            r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
-            for q in range(candidate_offsets[p], candidate_offsets[p + 1]):
-                t = candidates[q]
+            r = _distance(X[j], P[p]) / h_pair[k]
+            for q in range(count):
+                s_j = plane[q, 0] * X[j, 0] + plane[q, 1] * X[j, 1] + plane[q, 2] * X[j, 2] \
+                    - plane[q, 3]
+                if s_j * side[q] > 0.0:
+                    continue
+                t = candidates[first + q]
                 if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
                     continue
                 crack = triangle_crack[t]
@@ -359,7 +396,7 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
             cut_point[k], front_segments[front_offsets[crack]:front_offsets[crack + 1]])
         value = 0.0
         if d_s < np.inf:
-            r = np.linalg.norm(X[j] - P[p]) / h_pair[k]
+            r = _distance(X[j], P[p]) / h_pair[k]
             value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
         if value < weight_inout[k]:
             weight_inout[k] = value
