@@ -7,15 +7,19 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
+from phyxel.fracture.control import FractureControl, node_thresholds
 from phyxel.fracture.index import GrowingIndex
+from phyxel.fracture.painted import sample_painted
+from phyxel.fracture.prescoring import score_nodes
 from phyxel.fracture.stage import FractureEvents
+from phyxel.fracture.textures import TextureError, make_texture
 from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
 from phyxel.integrate.constraints import ConstraintSet, apply_constraints
@@ -64,6 +68,7 @@ class World:
     crack_set: tuple | None = None
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None
+    crack_settings: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.pair_cuts is None:
@@ -208,6 +213,7 @@ def build_world(scene) -> World:
         surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
         crack_samples=scene.simulation.crack_samples,
     )
+    model = _with_control(scene, model, nodes, surfels)
     nodes.threshold[:] = _initiation_thresholds(model, nodes, nbr)
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
@@ -219,10 +225,54 @@ def _initiation_thresholds(model: Model, nodes: Nodes, nbr: Neighborhood) -> np.
     """(n,) the material's fracture threshold per node, but inf at nodes held by a
     constraint and at their neighbours: a prescribed boundary is an artificial stress
     raiser, and a crack started there would only cut the grip off."""
-    threshold = model.fracture_threshold[nodes.material].astype(float)
+    threshold = node_thresholds(model, nodes)
     held = nodes.constraint >= 0
     if held.any():
         touching = np.zeros(nodes.count, bool)
         touching[nbr.sources()[held[nbr.indices]]] = True
         threshold[held | touching] = np.inf
     return threshold
+
+
+def _with_control(scene, model: Model, nodes: Nodes, surfels: Surfels) -> Model:
+    """The model with its fracture control (Pauly et al. 2005, §5): threshold textures,
+    painted cracks sampled on the surface, pre-scoring gains at the nodes."""
+    bodies = scene.bodies
+    if not any(b.threshold_texture or b.painted_cracks or b.prescoring for b in bodies):
+        return model
+    textures = []
+    for index, body in enumerate(bodies):
+        try:
+            textures.append(make_texture(body.threshold_texture, scene.base_dir))
+        except TextureError as error:
+            raise GeometryError(f"bodies[{index}] ('{body.name}').threshold_texture: {error}"
+                                ) from None
+    spacing = np.array([float(nodes.spacing[nodes.body == b].mean()) for b in range(len(bodies))])
+    for index, body in enumerate(bodies):
+        if not body.prescoring:
+            continue
+        rows = np.flatnonzero(nodes.body == index)
+        geometry = model.bodies[index]
+        local = (nodes.rest_position[rows] - geometry.offset) @ geometry.rotation
+        gain, normal = score_nodes(body.prescoring, scene.base_dir, local, geometry.rotation,
+                                   1e-3 * spacing[index])
+        nodes.score_gain[rows] = gain
+        nodes.score_normal[rows] = normal
+    painted = None
+    if any(b.painted_cracks for b in bodies):
+        painted = sample_painted([b.painted_cracks for b in bodies], model.bodies, spacing,
+                                 surfels, nodes, float(nodes.support_radius.max()),
+                                 cKDTree(nodes.rest_position),
+                                 lambda b, threshold: _painted_speed(scene, bodies[b], threshold))
+    control = FractureControl(tuple(textures), painted, any(b.prescoring for b in bodies))
+    return replace(model, control=control)
+
+
+def _painted_speed(scene, body, threshold: float) -> float:
+    """α of a crack painted on ``body``: the material's ``crack_speed`` if given, else
+    ½ c_R / the painted threshold (a painted crack at its threshold runs at half the
+    Rayleigh speed, as any crack at its material's)."""
+    material = scene.materials[body.material]
+    if material.crack_speed is not None:
+        return material.crack_speed
+    return 0.5 * material.rayleigh_speed / threshold

@@ -51,7 +51,9 @@ class Model:
     fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
     surfel_spacing : (b,) mean boundary surfel radius per body [m];
-    crack_samples : random points per step tested for crack initiation.
+    crack_samples : random points per step tested for crack initiation;
+    control : ``phyxel.fracture.control.FractureControl`` (painted cracks, threshold
+    textures, pre-scoring), None without any.
     """
 
     name: str
@@ -78,6 +80,7 @@ class Model:
     bodies: tuple[BodyGeometry, ...]
     surfel_spacing: np.ndarray
     crack_samples: int = 0
+    control: object = None
 
     @property
     def frame_time(self) -> float:

@@ -81,6 +81,8 @@ class Nodes(_Columns):
         "constraint": ((), np.int32),
         "fragment": ((), np.int32),
         "threshold": ((), np.float64),
+        "score_gain": ((), np.float64),
+        "score_normal": ((3,), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -103,6 +105,15 @@ class Nodes(_Columns):
     threshold = _column(
         "threshold", "(n,) float64, principal stress that starts a crack here [Pa]; inf where "
         "it never does (unbreakable, held by a constraint, or already near a crack)"
+    )
+
+    score_gain = _column(
+        "score_gain", "(n,) float64, pre-scoring gain g = k ω(|φ|/w) near a level set, 0 "
+        "elsewhere (phyxel.fracture.prescoring)"
+    )
+    score_normal = _column(
+        "score_normal", "(n, 3) float64, rest-space unit normal of the pre-scoring level set "
+        "(where score_gain > 0)"
     )
 
     @property

@@ -20,11 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from phyxel.fracture.control import fracture_stress, threshold_at
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 
-__all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front"]
+__all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front",
+           "painted_candidates"]
 
 EXCLUSION = 3.0
 """No new crack within this many support radii of a crack node or of another new crack."""
@@ -37,6 +39,7 @@ class Site:
     normal: np.ndarray   # (3,) principal direction v: the crack plane's normal
     stress: float        # λ [Pa]
     node: int            # the nearest (or most visible) simulation node
+    painted: int = -1    # the painted curve the crack starts on (−1: stress-driven)
 
 
 def _bound(stress: np.ndarray) -> np.ndarray:
@@ -50,11 +53,19 @@ def _over(stress: np.ndarray, threshold: np.ndarray) -> np.ndarray:
 
 
 def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
-    """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP)."""
+    """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP): nodes
+    and random samples where λ₁ exceeds the (textured) threshold, and points of painted
+    curves where the stress across the curve exceeds the curve's threshold."""
     nodes = world.nodes
-    S = world.buffers.stress
+    S = fracture_stress(world)
     threshold = nodes.threshold
-    points, normals, lams, owners = [], [], [], []
+    points, normals, lams, owners, limits, curves = [], [], [], [], [], []
+
+    def add(p, v, lam, owner, limit, curve):
+        for out, value in zip((points, normals, lams, owners, limits, curves),
+                              (p, v, lam, owner, limit, curve), strict=True):
+            out.append(value)
+
     rows = _over(S, threshold)
     if len(rows):
         # a node's own stress is noisy where the sampling is one-sided (edges, corners): it
@@ -63,10 +74,8 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
                                     nodes.support_radius, S, nodes.rest_position[rows])
         lam, v = principal_stress(smoothed)
         over = lam > threshold[rows]
-        points.append(nodes.rest_position[rows[over]])
-        normals.append(v[over])
-        lams.append(lam[over])
-        owners.append(rows[over])
+        add(nodes.rest_position[rows[over]], v[over], lam[over], rows[over],
+            threshold[rows[over]], np.full(int(over.sum()), -1))
     # a sample's stress is a weighted mean of node stresses, and λ_max is convex: samples
     # can only exceed a threshold somewhere if some node's stress bound does
     finite = threshold[np.isfinite(threshold)]
@@ -79,16 +88,24 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
         probe, stress, owner = probe[ok], stress[ok], owner[ok]
         if len(owner):
             lam, v = principal_stress(stress)
-            over = lam > threshold[owner]
-            points.append(probe[over])
-            normals.append(v[over])
-            lams.append(lam[over])
-            owners.append(owner[over])
+            # the texture at the sample itself; inf where its node may not start a crack
+            limit = np.where(np.isfinite(threshold[owner]),
+                             threshold_at(world.model, probe, nodes.body[owner],
+                                          nodes.material[owner]), np.inf)
+            over = lam > limit
+            add(probe[over], v[over], lam[over], owner[over], limit[over],
+                np.full(int(over.sum()), -1))
+    painted = world.model.control.painted if world.model.control is not None else None
+    if painted is not None:
+        found = painted_candidates(world, painted, S)
+        if found is not None:
+            add(*found)
     if not points or sum(len(p) for p in points) == 0:
         return []
     points, normals = np.concatenate(points), np.concatenate(normals)
     lams, owners = np.concatenate(lams), np.concatenate(owners)
-    ratio = lams / threshold[owners]
+    limits, curves = np.concatenate(limits), np.concatenate(curves)
+    ratio = lams / limits
     h = nodes.support_radius[owners]
     keep = np.ones(len(points), bool)
     crack_nodes = [f.nodes for f in world.fronts]
@@ -96,14 +113,53 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
         distance, _ = cKDTree(np.concatenate(crack_nodes)).query(points)
         keep &= distance > EXCLUSION * h
     sites: list[Site] = []
-    for i in np.argsort(-ratio):
+    for i in np.argsort(-ratio, kind="stable"):
         if not keep[i]:
             continue
-        sites.append(Site(points[i], normals[i], float(lams[i]), int(owners[i])))
+        sites.append(Site(points[i], normals[i], float(lams[i]), int(owners[i]),
+                          int(curves[i])))
         if len(sites) == MAX_NEW_PER_STEP:
             break
         keep &= np.linalg.norm(points - points[i], axis=1) > EXCLUSION * np.maximum(h, h[i])
     return sites
+
+
+def painted_candidates(world, painted, S: np.ndarray):
+    """Painted-curve points where the stress across the curve, σ_mm = mᵀ S m (m the normal
+    of the plane through the curve's tangent and the inward normal), exceeds the curve's
+    threshold; not near a grip, nor within EXCLUSION support radii of a crack's surface
+    (the fronts own the growth there). Returns the columns of ``find_sites``'s candidates,
+    or None."""
+    nodes = world.nodes
+    limit = painted.threshold[painted.curve]
+    bound = _bound(S)
+    # σ_mm of a weighted mean of node stresses is at most the largest node bound nearby
+    indices = painted.indices[painted.indices < nodes.count]
+    near_max = np.zeros(painted.count)
+    if len(indices):
+        owner = np.repeat(np.arange(painted.count), np.diff(painted.offsets))
+        owner = owner[painted.indices < nodes.count]
+        np.maximum.at(near_max, owner, bound[indices])
+    rows = np.flatnonzero((near_max > limit) & ~painted.blocked)
+    if len(rows) == 0:
+        return None
+    stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
+                                   nodes.support_radius, S, painted.point[rows])
+    m = painted.normal[rows]
+    t = np.stack([m[:, 0] ** 2, m[:, 1] ** 2, m[:, 2] ** 2, m[:, 1] * m[:, 2],
+                  m[:, 0] * m[:, 2], m[:, 0] * m[:, 1]], axis=1)
+    sigma = (stress[:, :3] * t[:, :3]).sum(1) + 2 * (stress[:, 3:] * t[:, 3:]).sum(1)
+    over = (anchor >= 0) & (sigma > limit[rows])
+    rows, sigma, anchor = rows[over], sigma[over], anchor[over]
+    surfaces = [s.triangles.reshape(-1, 3) for s in world.crack_surfaces if len(s.triangles)]
+    if len(rows) and surfaces:
+        distance, _ = cKDTree(np.concatenate(surfaces)).query(painted.point[rows])
+        far = distance > EXCLUSION * nodes.support_radius[anchor]
+        rows, sigma, anchor = rows[far], sigma[far], anchor[far]
+    if len(rows) == 0:
+        return None
+    return (painted.point[rows], painted.normal[rows], sigma, anchor, limit[rows],
+            painted.curve[rows])
 
 
 def _random_points(world, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -147,4 +203,6 @@ def new_front(site: Site, crack: int, radius: float, geometry, count: int = 3) -
     ring = site.point + radius * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * b)
     front = CrackFront(ring, closed=True, crack=crack)
     front.travel[:] = np.inf  # every node emits its surfel pair at once
+    if site.painted >= 0:  # a painted crack starts out radially, in its curve's plane (§5)
+        front.direction = (ring - site.point) / radius
     return front

@@ -1,8 +1,8 @@
 """Propagation of crack fronts by one time step (Pauly et al. 2005, §3.2, Fig. 3).
 
 Each crack node c_i moves by Δt d̄_i, d_i = α λ_i (v_i × t_i), with λ_i, v_i the largest
-principal stress and its direction at c_i (averaged over the nodes visible from it), blended
-with the previous direction by the history factor γ (§5). The step is capped to a fraction
+principal stress and its direction at c_i (averaged over the nodes visible from it), its
+direction blended with the previous one by the history factor γ (§5, ``blend_directions``). The step is capped to a fraction
 of the local node spacing (DESIGN.md) so visibility updates stay local. A node whose stress
 is below the threshold does not move (crack arrest) until the stress rises again.
 
@@ -23,7 +23,7 @@ from phyxel.fracture.front import CrackFront, principal_stress, propagation_vect
 from phyxel.fracture.queries import crack_crossings, project_to_boundary, project_to_crack
 from phyxel.fracture.surface import CrackSet
 
-__all__ = ["STEP_CAP", "Move", "propagate", "classify"]
+__all__ = ["STEP_CAP", "Move", "blend_directions", "propagate", "classify"]
 
 STEP_CAP = 0.25
 """Largest front advance per step, as a fraction of the local node spacing (DESIGN.md)."""
@@ -60,6 +60,22 @@ def smooth_along(values: np.ndarray, closed: bool, passes: int) -> np.ndarray:
     return v
 
 
+def blend_directions(unit: np.ndarray, previous: np.ndarray, history: float) -> np.ndarray:
+    """The history blend of Pauly et al. 2005, §5 "Control", d̄ = γ d_prev + (1 − γ) d, on
+    directions: (k, 3) unit vectors ū = (γ û_prev + (1 − γ) û) / |…|, û_prev the previous
+    propagation direction (rows without one keep û). The speed stays α λ of the current
+    stress: γ shapes the path only, so γ = 1 keeps every node's initial direction for good
+    (a purely geometric crack) and γ = 0 is purely stress-driven. (Blending the vectors
+    themselves would also carry the old speed along, and at γ = 1 a crack would never slow
+    down.) ``unit`` is oriented along ``previous`` already (``propagate``)."""
+    length = np.linalg.norm(previous, axis=1, keepdims=True)
+    has = length[:, 0] > 0
+    prev = np.divide(previous, length, out=np.zeros_like(previous), where=length > 0)
+    mixed = np.where(has[:, None], history * prev + (1.0 - history) * unit, unit)
+    norm = np.linalg.norm(mixed, axis=1, keepdims=True)
+    return np.divide(mixed, norm, out=np.zeros_like(mixed), where=norm > 0)
+
+
 def propagate(front: CrackFront, stress: np.ndarray, threshold: np.ndarray, dt: float,
               speed_factor: float, history: float, spacing: np.ndarray,
               smoothing: float) -> np.ndarray:
@@ -92,8 +108,9 @@ def propagate(front: CrackFront, stress: np.ndarray, threshold: np.ndarray, dt: 
     front.active = lam >= threshold
     if not front.active.any():
         return old
+    unit = blend_directions(unit, front.direction, history)
     d = propagation_vectors(front.nodes, front.closed, lam, unit, unit, speed_factor,
-                            history, front.direction, tangential=False)
+                            0.0, front.direction, tangential=False)
     step = d * dt
     length = np.linalg.norm(step, axis=1)
     step *= np.minimum(1.0, STEP_CAP * spacing / np.maximum(length, 1e-300))[:, None]

@@ -15,6 +15,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phyxel.fracture.control import (
+    crack_history,
+    crack_speed,
+    fracture_stress,
+    front_thresholds,
+    register_crack,
+)
 from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.propagation import classify, propagate
@@ -68,7 +75,9 @@ class _StepWork:
 
 
 def can_fracture(world) -> bool:
-    return bool(np.isfinite(world.nodes.threshold).any()) or bool(world.fronts)
+    control = world.model.control
+    return bool(np.isfinite(world.nodes.threshold).any()) or bool(world.fronts) or \
+        (control is not None and control.painted is not None)
 
 
 def fracture_stage(world, dt: float) -> None:
@@ -104,15 +113,16 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     fronts = world.fronts
     stress, nearest, closest = _front_stress(world)
     nearest = np.where(nearest >= 0, nearest, closest)
-    base = model.fracture_threshold[nodes.material[nearest]]
+    base = front_thresholds(world, fronts, nearest)
     spacing = nodes.spacing[closest]
     olds, start = [], 0
     for f in fronts:
         rows = slice(start, start + f.count)
         start += f.count
         material = int(nodes.material[nearest[rows]][0])
-        olds.append(propagate(f, stress[rows], base[rows], dt, model.crack_speed[material],
-                              model.propagation_history[material], spacing[rows],
+        olds.append(propagate(f, stress[rows], base[rows], dt,
+                              crack_speed(world, f.crack, material),
+                              crack_history(world, f.crack, material), spacing[rows],
                               smoothing=float(spacing[rows].mean())))
     kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
     moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
@@ -167,7 +177,7 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nearest.append(closest)
         probes.append(f.nodes + AHEAD * nodes.spacing[closest, None] * away)
     stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
-                                   nodes.support_radius, world.buffers.stress,
+                                   nodes.support_radius, fracture_stress(world),
                                    np.concatenate(probes))
     return stress, anchor, np.concatenate(nearest)
 
@@ -212,13 +222,14 @@ def _set_fronts(world) -> None:
 def _initiate(world, work: _StepWork) -> None:
     """Start the cracks of this step."""
     model, nodes = world.model, world.nodes
-    if not np.isfinite(nodes.threshold).any():
+    if not np.isfinite(nodes.threshold).any() and not can_fracture(world):
         return
     sites = find_sites(world, world.fracture_rng, model.crack_samples)
     if not sites:
         return
     cracks = _all_cracks(world)
     for site in sites:
+        register_crack(world, len(world.crack_surfaces), site.painted)
         _start_crack(world, site, cracks, work)
         world.fracture_events.initiated += 1
     _set_fronts(world)
