@@ -211,14 +211,12 @@ def test_a_weak_plane_in_the_texture_attracts_the_crack_and_the_seed_fixes_the_c
     for _ in range(2):
         sim = Simulation(_pulled_bar(WEAK_PLANE))
         spacing = float(sim.nodes.spacing.mean())
-        # the thresholds are the texture's: 0.6 × 6000 Pa at the plane, 6000 Pa far from it
+        # the thresholds are the texture's: 0.6 × 6000 Pa on the plane, 6000 Pa far from it
         X = sim.nodes.rest_position
         free = np.isfinite(sim.nodes.threshold)
-        on = free & (np.abs(X[:, 0] - 0.06) < 1e-3)
-        far = free & (np.abs(X[:, 0] - 0.06) > 0.05)
-        assert on.any() and far.any()
-        np.testing.assert_allclose(sim.nodes.threshold[on], 3600.0, rtol=0.01)
-        np.testing.assert_allclose(sim.nodes.threshold[far], 6000.0, rtol=1e-9)
+        expected = 6000.0 * (1 - 0.4 * np.exp(-((X[free, 0] - 0.06) / 0.01) ** 2))
+        np.testing.assert_allclose(sim.nodes.threshold[free], expected, rtol=1e-12)
+        assert expected.min() < 0.7 * 6000.0
         vertices = _grow(sim, depth=0.02)
         runs.append((sim.nodes.threshold.copy(), vertices, [f.nodes.copy() for f in
                                                             sim.crack_fronts]))
