@@ -31,6 +31,9 @@ __all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front",
 EXCLUSION = 3.0
 """No new crack within this many support radii of a crack node or of another new crack."""
 MAX_NEW_PER_STEP = 8
+PAINTED_EXCLUSION = 1.0
+"""No painted crack starts within this many support radii of a crack's surface: less than
+EXCLUSION, so the cracks of a painted network can start near, and end on, each other."""
 
 
 @dataclass
@@ -127,8 +130,8 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
 def painted_candidates(world, painted, S: np.ndarray):
     """Painted-curve points where the stress across the curve, σ_mm = mᵀ S m (m the normal
     of the plane through the curve's tangent and the inward normal), exceeds the curve's
-    threshold; not near a grip, nor within EXCLUSION support radii of a crack's surface
-    (the fronts own the growth there). Returns the columns of ``find_sites``'s candidates,
+    threshold; not near a grip, nor within PAINTED_EXCLUSION support radii of a crack's
+    surface (the fronts own the growth there). Returns the columns of ``find_sites``'s candidates,
     or None."""
     nodes = world.nodes
     limit = painted.threshold[painted.curve]
@@ -154,7 +157,7 @@ def painted_candidates(world, painted, S: np.ndarray):
     surfaces = [s.triangles.reshape(-1, 3) for s in world.crack_surfaces if len(s.triangles)]
     if len(rows) and surfaces:
         distance, _ = cKDTree(np.concatenate(surfaces)).query(painted.point[rows])
-        far = distance > EXCLUSION * nodes.support_radius[anchor]
+        far = distance > PAINTED_EXCLUSION * nodes.support_radius[anchor]
         rows, sigma, anchor = rows[far], sigma[far], anchor[far]
     if len(rows) == 0:
         return None

@@ -135,5 +135,5 @@ def sample_painted(specs_per_body, geometries, node_spacing: np.ndarray, surfels
                           minlength=len(point)) > 0
     return PaintedSamples(point, np.concatenate(normals), np.concatenate(curves),
                           np.asarray(bodies, np.int64), np.asarray(thresholds, float),
-                          np.asarray(histories, float), np.asarray(speeds, float), blocked | (counts == 0), offsets,
-                          indices)
+                          np.asarray(histories, float), np.asarray(speeds, float),
+                          blocked | (counts == 0), offsets, indices)

@@ -2,9 +2,10 @@
 
 Each crack node c_i moves by Δt d̄_i, d_i = α λ_i (v_i × t_i), with λ_i, v_i the largest
 principal stress and its direction at c_i (averaged over the nodes visible from it), its
-direction blended with the previous one by the history factor γ (§5, ``blend_directions``). The step is capped to a fraction
-of the local node spacing (DESIGN.md) so visibility updates stay local. A node whose stress
-is below the threshold does not move (crack arrest) until the stress rises again.
+direction blended with the previous one by the history factor γ (§5,
+``blend_directions``). The step is capped to a fraction of the local node spacing
+(DESIGN.md) so visibility updates stay local. A node whose stress is below the threshold
+does not move (crack arrest) until the stress rises again.
 
 After the move every node is classified against the surfaces it may reach: past the
 boundary (and, when a front crosses it, within the snapping distance d of it), or across
