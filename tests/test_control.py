@@ -226,3 +226,46 @@ def test_a_weak_plane_in_the_texture_attracts_the_crack_and_the_seed_fixes_the_c
     np.testing.assert_array_equal(t0, t1)
     np.testing.assert_array_equal(v0, v1)
     assert len(f0) == len(f1) and all(np.array_equal(a, b) for a, b in zip(f0, f1, strict=True))
+
+
+def _small_body(**body) -> Scene:
+    return Scene.from_dict({
+        "name": "small", "simulation": {"frames": 1, "gravity": [0, 0, 0]},
+        "materials": {"m": {"density": 1000.0, "young": 1.0e5, "poisson": 0.3}},
+        "bodies": [{"name": "b", "material": "m", "shape": {"kind": "box",
+                                                             "size": [0.2, 0.1, 0.1]},
+                    "position": [0.3, 0.0, 0.0], "rotation": [0.0, 90.0, 0.0],
+                    "resolution": 4, "surfels": 3000, **body}]})
+
+
+def test_prescoring_gains_follow_the_level_set_in_body_coordinates():
+    from phyxel.mls.weights import weight
+    sim = Simulation(_small_body(prescoring=[{"kind": "plane", "point": [0.03, 0, 0],
+                                              "normal": [1, 0, 0], "width": 0.02,
+                                              "strength": 4.0}]))
+    geometry = sim.model.bodies[0]
+    local = (sim.nodes.rest_position - geometry.offset) @ geometry.rotation
+    expected = 4.0 * weight(np.abs(local[:, 0] - 0.03) / 0.02)
+    np.testing.assert_allclose(sim.nodes.score_gain, expected, atol=1e-12)
+    inside = expected > 0
+    assert inside.any() and not inside.all()
+    # body x is rest −z after the 90° turn about y
+    np.testing.assert_allclose(sim.nodes.score_normal[inside], [[0, 0, -1]] * inside.sum(),
+                               atol=1e-12)
+
+
+def test_a_painted_plane_is_sampled_on_the_surface_and_the_plane():
+    sim = Simulation(_small_body(painted_cracks=[{"plane": {"point": [0.02, 0, 0],
+                                                            "normal": [1, 0, 0]},
+                                                  "threshold": 1.0}]))
+    painted = sim.model.control.painted
+    geometry = sim.model.bodies[0]
+    local = (painted.point - geometry.offset) @ geometry.rotation
+    np.testing.assert_allclose(local[:, 0], 0.02, atol=1e-9)
+    np.testing.assert_allclose(geometry.signed_distance(painted.point), 0.0, atol=1e-9)
+    # the loop goes round the section 0.1 × 0.1, at half a node spacing
+    spacing = float(sim.nodes.spacing.mean())
+    assert painted.count > 0.5 * 0.4 / (0.5 * spacing)
+    # the crack plane is the painted plane (perpendicular to every face it crosses)
+    np.testing.assert_allclose(np.abs(painted.normal @ geometry.rotation[:, 0]), 1.0,
+                               atol=1e-6)
