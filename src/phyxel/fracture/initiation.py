@@ -7,6 +7,12 @@ can start anywhere, notably on the surface where no node sits). Near existing cr
 thresholds are raised (to avoid spurious branching, after Molino et al. 2004): the fronts
 own the growth there. Several cracks may start in one step if they are far apart.
 
+Painted cracks (§5 "Control", ``phyxel.fracture.painted``) add their sample points: there the
+test is the stress across the painted curve, σ_mm = mᵀ S m, against the curve's own
+threshold, and the new crack lies in the curve's plane (normal m) pointing into the material.
+Textured thresholds (``phyxel.fracture.textures``) are evaluated at the random samples
+themselves.
+
 A new crack has three crack nodes on a circle in the plane normal to the principal
 direction, each carrying a surfel pair. Near the surface the circle is turned so one node
 points into the material; the caller splits it at the boundary, which makes it a surface

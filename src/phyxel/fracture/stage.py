@@ -222,7 +222,8 @@ def _set_fronts(world) -> None:
 def _initiate(world, work: _StepWork) -> None:
     """Start the cracks of this step."""
     model, nodes = world.model, world.nodes
-    if not np.isfinite(nodes.threshold).any() and not can_fracture(world):
+    painted = model.control is not None and model.control.painted is not None
+    if not np.isfinite(nodes.threshold).any() and not painted:
         return
     sites = find_sites(world, world.fracture_rng, model.crack_samples)
     if not sites:
