@@ -56,6 +56,8 @@ class Model:
     steps with their summed Δt; see ``builder.fracture_interval``);
     contact_friction : Coulomb coefficient between parts; self_contact : far-apart parts of
     one piece collide too; rigid_fragment_nodes : pieces with fewer nodes move rigidly (0: off).
+    control : ``phyxel.fracture.control.FractureControl`` (painted cracks, threshold
+    textures, pre-scoring), None without any.
     """
 
     name: str
@@ -86,6 +88,7 @@ class Model:
     contact_friction: float = 0.5
     self_contact: bool = False
     rigid_fragment_nodes: int = 8
+    control: object = None
 
     @property
     def frame_time(self) -> float:
