@@ -23,7 +23,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
-from phyxel.fracture.surface import CrackSet
+from phyxel.fracture.stage import all_cracks
 from phyxel.integrate._kernels import RIGID
 
 __all__ = ["Topology", "component_labels", "current_topology", "force_topology",
@@ -65,6 +65,7 @@ class Topology:
     rigid_offsets: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
     rigid_members: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     motion: np.ndarray | None = None
+    cut_mask: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     @property
     def rigid_count(self) -> int:
@@ -93,6 +94,13 @@ def current_topology(world) -> Topology:
             and (old.depth is None or old.key[2] == world.surfels.count)):
         old.key = key
         return old
+    if old is not None and len(old.labels) == world.nodes.count:
+        parts, labels = component_labels(world.neighborhood, world.nodes.count)
+        if parts == old.part_count and np.array_equal(labels, old.labels):
+            # the same parts: only the surfaces near this step's cracks changed
+            _refresh_planes(world, old, state)
+            old.key, old.cut_pairs = key, cut
+            return old
     state.topology = _build(world, key, cut, state)
     return state.topology
 
@@ -128,7 +136,8 @@ def _build(world, key: tuple, cut: int, state) -> Topology:
     nodes = world.nodes
     parts, labels = component_labels(world.neighborhood, nodes.count)
     nodes.fragment[:] = labels
-    top = Topology(key=key, cut_pairs=cut, labels=labels, part_count=parts)
+    top = Topology(key=key, cut_pairs=cut, labels=labels, part_count=parts,
+                   cut_mask=world.neighborhood.transparency_weight <= 0.0)
     settings = world.model
     if parts > 1 or settings.self_contact:
         top.depth, top.rest_normal = _surface_planes(world)
@@ -145,39 +154,72 @@ SURFEL_SEARCH = 1.5
 """Surfels within this many node spacings of a node bound its local surface."""
 
 
-def _surface_planes(world) -> tuple[np.ndarray, np.ndarray]:
+def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | None = None,
+                    normal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per node: the depths (n, PLANES) and outward rest normals (n, PLANES, 3) of its
-    surface planes, from the surfels of its body within SURFEL_SEARCH spacings."""
+    surface planes, from the surfels of its body within SURFEL_SEARCH spacings. With
+    ``rows`` (node indices), only those rows of ``depth`` and ``normal`` are recomputed."""
     nodes, surfels = world.nodes, world.surfels
     n = nodes.count
-    depth = np.full((n, _kernels.PLANES), np.inf)
-    normal = np.zeros((n, _kernels.PLANES, 3))
-    for body in np.unique(nodes.body):
-        mine = np.flatnonzero(nodes.body == body)
+    if rows is None:
+        rows = np.arange(n)
+        depth = np.full((n, _kernels.PLANES), np.inf)
+        normal = np.zeros((n, _kernels.PLANES, 3))
+    depth[rows], normal[rows] = np.inf, 0.0
+    for body in np.unique(nodes.body[rows]):
+        mine = rows[nodes.body[rows] == body]
         own = np.flatnonzero(surfels.body == body)
         if len(own) == 0:
             continue
-        tree = cKDTree(surfels.rest_position[own])
-        found = tree.query_ball_point(nodes.rest_position[mine],
-                                      SURFEL_SEARCH * nodes.spacing[mine])
-        counts = np.array([len(f) for f in found], np.int64)
+        # every (node, surfel) pair within the largest search radius, found in C, then each
+        # node's own radius applied
+        reach = SURFEL_SEARCH * nodes.spacing[mine]
+        pairs = cKDTree(nodes.rest_position[mine]).sparse_distance_matrix(
+            cKDTree(surfels.rest_position[own]), float(reach.max()), output_type="ndarray")
+        pairs = pairs[pairs["v"] <= reach[pairs["i"]]]
+        pairs = pairs[np.lexsort((pairs["j"], pairs["i"]))]
         offsets = np.zeros(len(mine) + 1, np.int64)
-        np.cumsum(counts, out=offsets[1:])
-        flat = np.concatenate([np.asarray(f, np.int64) for f in found]
-                              + [np.zeros(0, np.int64)])
-        _kernels.select_planes(nodes.rest_position, mine.astype(np.int64), offsets, own[flat],
-                               surfels.rest_position, surfels.rest_normal, nodes.spacing,
-                               normal, depth)
+        np.cumsum(np.bincount(pairs["i"], minlength=len(mine)), out=offsets[1:])
+        _kernels.select_planes(nodes.rest_position, mine.astype(np.int64), offsets,
+                               own[pairs["j"]].astype(np.int64), surfels.rest_position,
+                               surfels.rest_normal, nodes.spacing, normal, depth)
     nbr = world.neighborhood
     cut = nbr.transparency_weight <= 0.0
     if cut.any() and world.crack_surfaces:
-        cracks = CrackSet(world.crack_surfaces)
+        cracks = all_cracks(world)
         if len(cracks):
-            near = np.unique(np.concatenate([nbr.sources()[cut], nbr.indices[cut]]))
+            touched = np.zeros(n, bool)
+            touched[nbr.sources()[cut]] = True
+            touched[nbr.indices[cut]] = True
+            near = rows[touched[rows]]
             offsets, cand, _ = cracks.candidates(nodes.rest_position[near], nodes.spacing[near])
             _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), offsets,
                                       cand, cracks.triangles, nodes.spacing, normal, depth)
     return depth, normal
+
+
+def _refresh_planes(world, top: Topology, state) -> None:
+    """The parts did not change, but cracks grew: recompute the planes of the nodes near
+    the surfels added and the pairs cut since ``top`` was built (their surfaces changed)."""
+    nodes, nbr = world.nodes, world.neighborhood
+    cut = nbr.transparency_weight <= 0.0
+    dirty = np.zeros(nodes.count, bool)
+    fresh = cut & ~top.cut_mask if len(top.cut_mask) == len(cut) else cut
+    dirty[nbr.sources()[fresh]] = True
+    dirty[nbr.indices[fresh]] = True
+    new_surfels = world.surfels.rest_position[top.key[2]:]
+    if len(new_surfels):
+        reach = SURFEL_SEARCH * float(nodes.spacing.max())
+        dirty[cKDTree(new_surfels).sparse_distance_matrix(
+            world.rest_tree, reach, output_type="ndarray")["j"]] = True
+    top.cut_mask = cut
+    rows = np.flatnonzero(dirty)
+    if len(rows) == 0 or top.depth is None:
+        return
+    _surface_planes(world, rows, top.depth, top.rest_normal)
+    top.candidates = np.flatnonzero(top.depth.min(axis=1) < nodes.spacing).astype(np.int64)
+    top.candidate_labels = top.labels[top.candidates]
+    state.allocate(len(top.candidates))
 
 
 def _rigid_fragments(top: Topology, nodes, limit: int) -> None:

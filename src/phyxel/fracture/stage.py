@@ -34,7 +34,7 @@ from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, 
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
 
-__all__ = ["FractureEvents", "fracture_stage", "can_fracture", "add_notch"]
+__all__ = ["FractureEvents", "fracture_stage", "can_fracture", "add_notch", "all_cracks"]
 
 log = logging.getLogger(__name__)
 
@@ -100,7 +100,7 @@ def _radius(world, front: CrackFront) -> float:
     return float(world.model.surfel_spacing[_body_of(world, front)])
 
 
-def _all_cracks(world) -> CrackSet:
+def all_cracks(world) -> CrackSet:
     """Every crack's triangles in one search structure, rebuilt only when they changed."""
     count = sum(len(s.triangles) for s in world.crack_surfaces)
     key = (len(world.crack_surfaces), count)
@@ -132,7 +132,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     fronts, olds = [f for f, _ in moving], [o for _, o in moving]
     snap = np.array([_radius(world, f) for f in fronts])
     moves = classify(fronts, olds, lambda f: model.bodies[_body_of(world, f)],
-                     _all_cracks(world), snap, gradient_step=1e-3 * float(snap.min()))
+                     all_cracks(world), snap, gradient_step=1e-3 * float(snap.min()))
     for move, d in zip(moves, snap, strict=True):
         if not _sweep(world, move, d, work) and not move.outside[1:-1].any():
             kept.append(move.front)  # arrested: nothing changes, not even its end nodes
@@ -253,7 +253,7 @@ def _initiate(world, work: _StepWork) -> None:
     sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval)
     if not sites:
         return
-    cracks = _all_cracks(world)
+    cracks = all_cracks(world)
     for site in sites:
         register_crack(world, len(world.crack_surfaces), site.painted)
         _start_crack(world, site, cracks, work)
@@ -301,7 +301,7 @@ def add_notch(world, body: int, center, normal, radius: float) -> None:
     nearest = members[np.argmin(np.linalg.norm(nodes.rest_position[members] - center, axis=1))]
     site = Site(center, np.asarray(normal, float), 0.0, int(nearest))
     work = _StepWork()
-    _start_crack(world, site, _all_cracks(world), work, radius)
+    _start_crack(world, site, all_cracks(world), work, radius)
     _set_fronts(world)
     for front in world.fronts:  # the notch faces behind the rim are cut fully
         front.travel[:] = np.inf
