@@ -64,6 +64,8 @@ class World:
     crack_set: tuple | None = None
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None
+    resample_rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    rereferences: int = 0
 
     def __post_init__(self):
         if self.pair_cuts is None:
@@ -101,7 +103,8 @@ def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int
     depth = np.clip(-shape.signed_distance(volume.position), 0.0, None)
     n = len(X)
     nodes = {
-        "rest_position": X, "velocity": velocity, "mass": mass, "volume": volume.volume,
+        "rest_position": X, "origin": X, "velocity": velocity, "mass": mass,
+        "volume": volume.volume,
         "support_radius": volume.support_radius, "spacing": volume.cell_size,
         "contact_radius": np.minimum(depth, volume.cell_size),
         "material": np.full(n, material_index), "body": np.full(n, index),
@@ -207,12 +210,29 @@ def build_world(scene) -> World:
         bodies=tuple(s.geometry for s in samples),
         surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
         crack_samples=scene.simulation.crack_samples,
+        resample_omega=scene.simulation.resample_omega,
+        min_support_radius=_min_support_radius(scene, nodes),
+        rereference_strain=np.array([m.rereference_strain for m in materials]),
     )
+    nodes.initial_omega[:] = nbr.omega()
     nodes.threshold[:] = _initiation_thresholds(model, nodes, nbr)
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
                  rest_tree=cKDTree(nodes.rest_position), boundary_surfels=surfels.count,
-                 fracture_rng=np.random.default_rng([scene.simulation.seed, 1]))
+                 fracture_rng=np.random.default_rng([scene.simulation.seed, 1]),
+                 resample_rng=np.random.default_rng([scene.simulation.seed, 2]))
+
+
+def _min_support_radius(scene, nodes: Nodes) -> np.ndarray:
+    """(b,) the smallest support radius resampling may give a node of each body [m]: the
+    fraction ``simulation.resample_min_radius`` of the body's smallest initial radius, but
+    never below 1.25 cfl of it, so that the fixed time step stays stable (the stable step
+    scales with h)."""
+    fraction = max(scene.simulation.resample_min_radius, 1.25 * scene.simulation.cfl)
+    out = np.zeros(len(scene.bodies))
+    for b in range(len(scene.bodies)):
+        out[b] = fraction * float(nodes.support_radius[nodes.body == b].min(initial=np.inf))
+    return out
 
 
 def _initiation_thresholds(model: Model, nodes: Nodes, nbr: Neighborhood) -> np.ndarray:

@@ -51,7 +51,10 @@ class Model:
     fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
     surfel_spacing : (b,) mean boundary surfel radius per body [m];
-    crack_samples : random points per step tested for crack initiation.
+    crack_samples : random points per step tested for crack initiation;
+    resample_omega : Ω_min of dynamic resampling (§4), 0 = off; min_support_radius : (b,) the
+    smallest support radius resampling gives a node of each body [m]; rereference_strain : (m,)
+    Green strain norm at which a body of each material re-references (inf = never, §5).
     """
 
     name: str
@@ -78,6 +81,9 @@ class Model:
     bodies: tuple[BodyGeometry, ...]
     surfel_spacing: np.ndarray
     crack_samples: int = 0
+    resample_omega: float = 0.0
+    min_support_radius: np.ndarray | None = None
+    rereference_strain: np.ndarray | None = None
 
     @property
     def frame_time(self) -> float:

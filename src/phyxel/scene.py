@@ -248,6 +248,18 @@ class SimulationSettings(_Strict):
         "dimensionless: the penalty on the non-affine displacement u_j - u_i - G_i X_ij as a "
         "fraction of the elastic stiffness (Ganzenmüller 2015). 0 turns it off.",
     )
+    resample_omega: Annotated[float, _Range(lo=0)] = Field(
+        10.0,
+        description="Ω_min of dynamic resampling (Pauly et al. 2005, §4): a node whose "
+        "normalised weight sum Ω falls below it (and below its initial Ω) gets new nodes in its "
+        "support, >= 0; 0 turns resampling off.",
+    )
+    resample_min_radius: Annotated[float, _Range(lo=0, hi=1, lo_open=True)] = Field(
+        0.85,
+        description="Smallest support radius resampling gives a node, as a fraction of the "
+        "body's smallest initial support radius, in (0, 1]; raised to 1.25 × cfl so the time "
+        "step stays stable.",
+    )
 
 
 class Material(_Strict):
@@ -290,6 +302,17 @@ class Material(_Strict):
     )
     propagation_history: UnitInterval = Field(
         0.0, description="Weight γ of the previous propagation direction, in [0, 1]."
+    )
+    rereference_strain: Annotated[
+        float,
+        BeforeValidator(_infinity_word),
+        _Range(lo=0, lo_open=True, label="re-reference strain"),
+    ] = Field(
+        math.inf,
+        allow_inf_nan=True,
+        description="Norm of the Green strain at which a body of this material takes its "
+        "current shape as its new rest shape (highly plastic materials, Pauly et al. 2005, §5), "
+        '> 0; inf (or "inf") = never. A body with cracks no longer re-references.',
     )
     color: Color = Field((0.75, 0.72, 0.68), description="Linear RGB albedo, each in [0, 1].")
 

@@ -6,9 +6,9 @@ One time step is kick–drift–kick leap-frog around the force stages:
 2. strain and stress — MLS displacement gradient, Green strain, plastic flow, stress, forces (§2)
 3. fracture — initiate, propagate and split/merge/terminate crack fronts, sample fracture
    surfaces, adapt the shape functions by the transparency method (§3)
-4. integrate — leap-frog (§5)
-
-Dynamic resampling (§4) slots in between stages 3 and 4.
+4. resample — re-reference highly plastic bodies that flowed far (§5), insert nodes where
+   the normalised weight sum Ω fell below Ω_min (§4)
+5. integrate — leap-frog (§5)
 """
 
 from __future__ import annotations
@@ -34,8 +34,10 @@ from phyxel.mechanics.forces import (
     compute_internal_forces,
     displacement_gradients,
 )
+from phyxel.mechanics.rereference import rereference_stage
 from phyxel.mls.embedding import build_embedding, deform, point_gradient
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
+from phyxel.sampling.resample import resample_stage
 
 __all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
 
@@ -117,7 +119,8 @@ class Simulation:
     def __init__(self, scene):
         self.scene = scene
         self._world = build_world(scene)
-        self.model = self._world.model
+        if self.model.resample_omega > 0:  # resampling checks the nodes the cracks touch
+            self._world.neighborhood.touched = np.zeros(self._world.nodes.count, bool)
         names = [b.name for b in scene.bodies]
         for notch in scene.notches:
             add_notch(self._world, names.index(notch.body), notch.center, notch.normal,
@@ -126,6 +129,12 @@ class Simulation:
         self._update_forces()
 
     # --- state access -------------------------------------------------------------------
+    @property
+    def model(self):
+        """The run's parameters (``phyxel.model.Model``; a re-reference replaces the bodies'
+        rest geometry)."""
+        return self._world.model
+
     @property
     def time(self) -> float:
         """Simulated time [s]."""
@@ -235,7 +244,14 @@ class Simulation:
         self._update_forces(update_plastic=True)
         if self._fracturing:
             fracture_stage(w, model.time_step)
+        if self._resample_stage():
+            self._update_forces()
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half)
+
+    def _resample_stage(self) -> bool:
+        """Re-reference and resample (§4–5); True if the nodes changed."""
+        changed = rereference_stage(self._world)
+        return resample_stage(self._world) or changed
 
     def _fire_explosions(self) -> None:
         w = self._world
@@ -324,6 +340,7 @@ class Simulation:
             **{f"cracks_{k}": v for k, v in self._world.fracture_events.as_dict().items()},
             **energy,
             "max_speed": float(np.linalg.norm(self.nodes.velocity, axis=1).max(initial=0.0)),
+            "rereferences": self._world.rereferences,
             "wall_seconds": wall_seconds,
         }
 

@@ -81,6 +81,8 @@ class Nodes(_Columns):
         "constraint": ((), np.int32),
         "fragment": ((), np.int32),
         "threshold": ((), np.float64),
+        "origin": ((3,), np.float64),
+        "initial_omega": ((), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -103,6 +105,15 @@ class Nodes(_Columns):
     threshold = _column(
         "threshold", "(n,) float64, principal stress that starts a crack here [Pa]; inf where "
         "it never does (unbreakable, held by a constraint, or already near a crack)"
+    )
+
+    origin = _column(
+        "origin", "(n, 3) float64, rest position in the frame of t = 0 [m], where prescribed "
+        "motions are defined (it differs from rest_position once a body re-references)"
+    )
+    initial_omega = _column(
+        "initial_omega", "(n,) float64, Ω_i of the initial sampling (its neighbour count); "
+        "resampling holds a node to min(Ω_min, this), so it never rewrites the initial sampling"
     )
 
     @property

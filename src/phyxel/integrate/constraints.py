@@ -44,17 +44,18 @@ def rotation_matrix(rotation_vector: np.ndarray) -> np.ndarray:
 
 def apply_constraints(nodes, constraints: ConstraintSet, time: float) -> None:
     """Set displacement and velocity of every constrained node to its prescribed motion at
-    ``time`` [s]."""
+    ``time`` [s]. The motion carries the node's ``origin`` (its rest position at t = 0), so it
+    stays right after the body re-references."""
     if constraints.count == 0:
         return
     for c in range(constraints.count):
         members = np.flatnonzero(nodes.constraint == c)
         if len(members) == 0:
             continue
-        X = nodes.rest_position[members]
+        X = nodes.origin[members]
         center = constraints.center[c]
         omega = constraints.angular_velocity[c]
         moved_center = center + constraints.velocity[c] * time
         x = moved_center + (X - center) @ rotation_matrix(omega * time).T
-        nodes.displacement[members] = x - X
+        nodes.displacement[members] = x - nodes.rest_position[members]
         nodes.velocity[members] = constraints.velocity[c] + np.cross(omega, x - moved_center)

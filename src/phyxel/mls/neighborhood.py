@@ -39,6 +39,8 @@ class Neighborhood:
     incoming_offsets, incoming_pairs : the transpose: the pairs (i, j) whose j is a given node,
         so forces can be gathered without write races.
     stiffness_ref : (n,) tr A_i⁻¹ of the uncut body, against which cut nodes are capped.
+    touched : (n,) bool or None; when set, every refresh marks the nodes it recomputed, so
+        resampling (§4) checks Ω only where cracks changed the weights.
     """
 
     offsets: np.ndarray
@@ -53,6 +55,7 @@ class Neighborhood:
     incoming_offsets: np.ndarray
     incoming_pairs: np.ndarray
     stiffness_ref: np.ndarray | None = None
+    touched: np.ndarray | None = None
 
     @property
     def pair_count(self) -> int:
@@ -80,6 +83,8 @@ class Neighborhood:
         """Recompute A⁻¹, d_ij and Σ d_ij (for the masked nodes only, if a mask is given)."""
         n = len(self.offsets) - 1
         mask = np.ones(n, dtype=np.bool_) if node_mask is None else node_mask
+        if self.touched is not None:
+            self.touched |= mask
         _kernels.shape_derivatives(
             self.offsets, self.indices, rest_position, self.transparency_weight, RCOND, mask,
             self.A, self.A_inv, self.d, self.d_sum, self.rank,

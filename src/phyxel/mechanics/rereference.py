@@ -1,0 +1,165 @@
+"""Re-referencing of highly plastic bodies (Pauly et al. 2005, §5 "Data Structures").
+
+A fixed reference configuration serves elastic and moderately plastic materials; a body that
+flows far from its rest shape (bubble gum, clay) takes its current shape as its new rest shape
+when its Green strain grows past its material's ``rereference_strain``:
+
+* X ← x = X + u, u ← 0, V ← V det F (the rest volume of the current shape); velocities stay;
+* the plastic strain is absorbed by the new rest shape; the elastic strain is kept, pushed
+  forward to the new frame, as a negative plastic strain: E_p ← −F⁻ᵀ (E − E_p) F⁻¹, so the
+  stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
+  of the current shape, whatever the plastic part);
+* neighbours are found anew in the new rest space (a KD-tree, see ``sampling.rebuild``), and
+  moment matrices, shape functions and stabilisation follow; nodes that now see too few
+  neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
+* surfels move to their world positions and normals and grow by their largest tangential
+  stretch (so a stretched surface stays closed); the body's inside test becomes the
+  point-set surface of its boundary surfels (``geometry.point_shape``).
+
+Limitation: crack surfaces live in rest space and open into two faces, so they cannot be
+carried to a new rest shape by one deformation field. A body with cracks no longer
+re-references (it keeps its last rest shape; fracture then proceeds in that frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+
+from phyxel.fracture.index import GrowingIndex
+from phyxel.geometry.point_shape import PointSetShape
+from phyxel.mechanics.forces import displacement_gradients
+from phyxel.mls.embedding import deform, point_gradient
+from phyxel.model import BodyGeometry
+from phyxel.sampling.rebuild import rebuild_derived
+from phyxel.state import SHEET_BOUNDARY
+
+__all__ = ["rereference_stage", "rereference", "strain_norm", "cracked_bodies"]
+
+log = logging.getLogger(__name__)
+
+_VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+
+
+def _tensor(voigt: np.ndarray) -> np.ndarray:
+    out = np.empty((len(voigt), 3, 3))
+    for k, (a, b) in enumerate(_VOIGT):
+        out[:, a, b] = voigt[:, k]
+        out[:, b, a] = voigt[:, k]
+    return out
+
+
+def _voigt(tensor: np.ndarray) -> np.ndarray:
+    return np.stack([tensor[:, a, b] for a, b in _VOIGT], axis=1)
+
+
+def strain_norm(G: np.ndarray) -> np.ndarray:
+    """(n,) Frobenius norm of the Green strain E = ½(FᵀF − I), F = I + G (G (n, 3, 3))."""
+    F = np.eye(3) + G
+    E = 0.5 * (np.einsum("nab,nac->nbc", F, F) - np.eye(3))
+    return np.sqrt(np.einsum("nab,nab->n", E, E))
+
+
+def cracked_bodies(world) -> set[int]:
+    """The bodies some crack has started in (a prescribed crack surface, which has no
+    sheets, counts for every body)."""
+    if len(world.crack_surfaces) > len(world.crack_sheets):
+        return set(range(len(world.model.bodies)))
+    return {int(world.sheets[world.crack_sheets[c]].body)
+            for c in range(len(world.crack_surfaces))}
+
+
+def rereference_stage(world) -> bool:
+    """Re-reference every uncracked body whose largest Green strain norm exceeds its
+    material's ``rereference_strain``. Returns True if any body did."""
+    bound = world.model.rereference_strain
+    if bound is None or not np.isfinite(bound).any():
+        return False
+    nodes = world.nodes
+    limit = bound[nodes.material]
+    if not (np.isfinite(limit).any()):
+        return False
+    norm = strain_norm(world.buffers.G)
+    over = np.unique(nodes.body[norm > limit])
+    if len(over) == 0:
+        return False
+    cracked = cracked_bodies(world)
+    bodies = [int(b) for b in over if int(b) not in cracked]
+    if not bodies:
+        return False
+    rereference(world, bodies)
+    return True
+
+
+SUPPORT_CAP = 4.0
+"""A re-referenced support radius grows to keep its neighbours up to this many local node
+spacings (about twice the sampler's radius); beyond, the node loses them and resampling
+fills the gap."""
+
+
+def _kept_support(world, rows: np.ndarray) -> np.ndarray:
+    """(len(rows),) support radii under which each node still reaches, in the new rest
+    shape, the neighbours it sees now (the support deforms with the material; without this a
+    stretched body would come apart at the re-reference), capped at SUPPORT_CAP spacings."""
+    nodes, nbr = world.nodes, world.neighborhood
+    x = nodes.position
+    source = nbr.sources()
+    live = nbr.transparency_weight > 0
+    length = np.zeros(len(source))
+    length[live] = np.linalg.norm(x[nbr.indices[live]] - x[source[live]], axis=1)
+    reach = np.zeros(nodes.count)
+    np.maximum.at(reach, source, length)
+    h = nodes.support_radius[rows]
+    return np.clip(1.01 * reach[rows], h, np.maximum(h, SUPPORT_CAP * nodes.spacing[rows]))
+
+
+def rereference(world, bodies: list[int]) -> None:
+    """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
+    nodes, surfels = world.nodes, world.surfels
+    members = np.isin(nodes.body, bodies)
+    rows = np.flatnonzero(members)
+    G = displacement_gradients(nodes, world.neighborhood)
+    F = np.eye(3) + G[rows]
+    E = 0.5 * (np.einsum("nab,nac->nbc", F, F) - np.eye(3))
+    elastic = E - _tensor(nodes.plastic_strain[rows])
+    F_inv = np.linalg.inv(F)
+    pushed = np.einsum("nba,nbc,ncd->nad", F_inv, elastic, F_inv)
+    # surfels first: they are carried by the old field
+    chosen = np.flatnonzero(np.isin(surfels.body, bodies))
+    if len(chosen):
+        x, n = deform(world.embedding, surfels.rest_position, surfels.rest_normal,
+                      nodes.rest_position, nodes.displacement, G)
+        Fs = point_gradient(world.embedding, G)[chosen]
+        normal = surfels.rest_normal[chosen]
+        helper = np.where(np.abs(normal[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        t1 = np.cross(normal, helper)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        t2 = np.cross(normal, t1)
+        tangent = np.einsum("kab,kbc->kac", Fs, np.stack([t1, t2], axis=2))
+        stretch = np.linalg.svd(tangent, compute_uv=False)[:, 0]
+        surfels.rest_position[chosen] = x[chosen]
+        surfels.rest_normal[chosen] = n[chosen]
+        surfels.radius[chosen] *= np.maximum(stretch, 1.0)
+    nodes.support_radius[rows] = _kept_support(world, rows)
+    nodes.rest_position[rows] += nodes.displacement[rows]
+    nodes.displacement[rows] = 0.0
+    nodes.volume[rows] *= np.linalg.det(F)
+    nodes.spacing[rows] *= np.cbrt(np.linalg.det(F))
+    nodes.plastic_strain[rows] = -_voigt(pushed)
+    bodies_geometry = list(world.model.bodies)
+    for b in bodies:
+        boundary = np.flatnonzero((surfels.body == b) & (surfels.kind == SHEET_BOUNDARY))
+        if len(boundary) >= 4:
+            shape = PointSetShape(surfels.rest_position[boundary], surfels.rest_normal[boundary],
+                                  surfels.radius[boundary])
+            bodies_geometry[b] = BodyGeometry(shape, np.eye(3), np.zeros(3))
+    world.model = dataclasses.replace(world.model, bodies=tuple(bodies_geometry))
+    world.surfel_index = GrowingIndex()
+    touched = world.neighborhood.touched is not None
+    rebuild_derived(world, members, surfel_rows=chosen)
+    if touched:
+        world.neighborhood.touched[rows] = True
+    world.rereferences = getattr(world, "rereferences", 0) + 1
+    log.info("bodies %s re-referenced (max strain reached), %d nodes", bodies, len(rows))

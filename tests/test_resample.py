@@ -1,0 +1,158 @@
+"""Dynamic resampling (Pauly et al. 2005, §4) and re-referencing (§5): conservation laws and
+the geometric guarantees of the insertion."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phyxel import Simulation
+from phyxel.fracture.surface import planar_cut
+from phyxel.mechanics.rereference import rereference, rereference_stage
+from phyxel.sampling.resample import resample
+from phyxel.scene import Scene
+
+CUBE = """
+name = "cube"
+[simulation]
+frames = 1
+gravity = [0.0, 0.0, 0.0]
+[materials.m]
+density = 1000.0
+young = 1.0e5
+poisson = 0.3
+[[bodies]]
+name = "b"
+material = "m"
+shape = { kind = "box", size = [0.2, 0.2, 0.2] }
+resolution = 3
+surfels = 2000
+"""
+
+
+def _cube() -> Simulation:
+    return Simulation(Scene.from_toml(CUBE, base_dir="."))
+
+
+def _deficient(sim) -> np.ndarray:
+    nodes = sim.nodes
+    omega = sim.neighborhood.omega()
+    floor = np.minimum(sim.model.resample_omega, nodes.initial_omega)
+    above = nodes.support_radius > sim.model.min_support_radius[nodes.body] * (1 + 1e-9)
+    return (omega < floor - 1e-9) & above & (nodes.constraint < 0)
+
+
+def test_resampling_a_sliver_conserves_mass_and_momentum_and_restores_omega():
+    sim = _cube()
+    nodes = sim.nodes
+    rng = np.random.default_rng(3)
+    nodes.velocity[:] = [0.3, -0.2, 0.1] + np.cross([1.0, 2.0, -1.0], nodes.rest_position)
+    nodes.velocity[:] += 0.01 * rng.normal(size=nodes.velocity.shape)
+    mass, count = nodes.mass.sum(), nodes.count
+    momentum = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    # two slanted cuts leave a thin sliver whose nodes see few neighbours
+    sim.add_crack_surface(planar_cut([0.0, 0.0, 0.013], [0.1, 0.0, 1.0], 0.3))
+    sim.add_crack_surface(planar_cut([0.0, 0.0, -0.03], [0.0, 0.1, 1.0], 0.3))
+    assert _deficient(sim).any() and (sim.neighborhood.rank < 3).any()
+    parents = resample(sim._world, np.arange(count), np.random.default_rng(0))
+    nodes = sim.nodes
+    assert nodes.count == count + len(parents) > count
+    assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
+    after = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    np.testing.assert_allclose(after, momentum, rtol=0, atol=1e-12 * np.abs(momentum).max())
+    assert not _deficient(sim).any()
+    assert (sim.neighborhood.rank == 3).all()  # no passive sliver node is left
+    weights = np.bincount(sim._world.embedding.source(), weights=sim._world.embedding.weight)
+    np.testing.assert_allclose(weights, 1.0, atol=1e-12)
+    assert np.isfinite(sim.surfels.position()).all()
+
+
+def test_new_nodes_stay_on_their_parents_side_of_every_crack():
+    sim = _cube()
+    count = sim.nodes.count
+    planes = [(np.array([0.0, 0.0, 0.004]), np.array([0.0, 0.0, 1.0])),
+              (np.array([0.0, 0.0, 0.024]), np.array([0.0, 0.0, 1.0]))]
+    for point, normal in planes:  # two full cuts one node layer apart
+        sim.add_crack_surface(planar_cut(point, normal, 0.3))
+    parents = resample(sim._world, np.arange(count), np.random.default_rng(1))
+    assert len(parents) > 0
+    X = sim.nodes.rest_position
+    new = X[count:]
+    for point, normal in planes:
+        side_new = np.sign((new - point) @ normal)
+        side_parent = np.sign((X[parents] - point) @ normal)
+        np.testing.assert_array_equal(side_new, side_parent)
+    # the body's outer surface bounds them too
+    assert (np.abs(new) < 0.1).all()
+
+
+def test_resampling_in_a_step_mends_what_a_crack_left():
+    sim = _cube()
+    mass = sim.nodes.mass.sum()
+    sim.add_crack_surface(planar_cut([0.0, 0.0, 0.013], [0.1, 0.0, 1.0], 0.3))
+    sim.add_crack_surface(planar_cut([0.0, 0.0, -0.03], [0.0, 0.1, 1.0], 0.3))
+    count = sim.nodes.count
+    sim.step()
+    assert sim.nodes.count > count
+    assert abs(sim.nodes.mass.sum() - mass) <= 1e-12 * mass
+    assert not _deficient(sim).any()
+    sim.advance(0.01)
+    assert np.isfinite(sim.nodes.displacement).all()
+
+
+def _tensor(voigt):
+    return np.array([[voigt[0], voigt[5], voigt[4]], [voigt[5], voigt[1], voigt[3]],
+                     [voigt[4], voigt[3], voigt[2]]])
+
+
+def _deformed_cube(F, elastic):
+    """A cube in the homogeneous deformation F whose elastic Green strain is ``elastic``."""
+    sim = _cube()
+    nodes = sim.nodes
+    nodes.displacement[:] = nodes.rest_position @ (F - np.eye(3)).T
+    Ep = 0.5 * (F.T @ F - np.eye(3)) - elastic
+    nodes.plastic_strain[:] = [Ep[0, 0], Ep[1, 1], Ep[2, 2], Ep[1, 2], Ep[0, 2], Ep[0, 1]]
+    sim._update_forces()
+    return sim
+
+
+def _cauchy(sim, node, F):
+    return F @ _tensor(sim.stress[node]) @ F.T / np.linalg.det(F)
+
+
+@pytest.mark.parametrize("F, elastic", [
+    # a large purely plastic stretch: stress-free before, stress-free after
+    (np.array([[1.6, 0.1, 0.0], [0.0, 0.8, 0.05], [0.0, 0.0, 0.9]]), np.zeros((3, 3))),
+    # a small elastic strain and no plastic strain: the same Cauchy stress after
+    (np.array([[1.004, 0.001, 0.0], [0.0, 0.998, 0.0005], [0.0, 0.0, 1.001]]), None),
+])
+def test_rereference_keeps_mass_shape_and_stress(F, elastic):
+    if elastic is None:
+        elastic = 0.5 * (F.T @ F - np.eye(3))
+    sim = _deformed_cube(F, elastic)
+    nodes = sim.nodes
+    inner = np.flatnonzero(np.all(np.abs(nodes.rest_position) < 0.05, axis=1))
+    before = np.array([_cauchy(sim, i, F) for i in inner])
+    scale = max(np.abs(before).max(), 1e5 * 1e-3)  # the stress, or E × 1e-3 when it is 0
+    mass, x = nodes.mass.sum(), nodes.position.copy()
+    surfels = sim.surfels.position()
+    volume = nodes.volume.sum()
+    rereference(sim._world, [0])
+    sim._update_forces()
+    nodes = sim.nodes
+    assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
+    np.testing.assert_allclose(nodes.position[: len(x)], x, atol=1e-12)
+    assert np.abs(nodes.displacement).max() == 0.0
+    np.testing.assert_allclose(nodes.volume.sum(), volume * np.linalg.det(F), rtol=1e-12)
+    np.testing.assert_allclose(sim.surfels.position(), surfels, atol=1e-9)
+    after = np.array([_tensor(sim.stress[i]) for i in inner])
+    assert np.abs(after - before).max() < 0.03 * scale + 1e-9
+
+
+def test_a_cracked_body_does_not_rereference():
+    text = CUBE.replace("poisson = 0.3", "poisson = 0.3\nrereference_strain = 0.01")
+    sim = Simulation(Scene.from_toml(text, base_dir="."))
+    sim.add_crack_surface(planar_cut([0.0, 0.0, 0.013], [0.0, 0.0, 1.0], 0.05))
+    sim.nodes.displacement[:] = 0.1 * sim.nodes.rest_position
+    sim._update_forces()
+    assert not rereference_stage(sim._world)
