@@ -66,6 +66,7 @@ class World:
     surfel_cuts: PairCuts | None = None
     resample_rng: np.random.Generator = field(default_factory=np.random.default_rng)
     rereferences: int = 0
+    measured_mass: float | None = None
 
     def __post_init__(self):
         if self.pair_cuts is None:
@@ -220,7 +221,8 @@ def build_world(scene) -> World:
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
                  rest_tree=cKDTree(nodes.rest_position), boundary_surfels=surfels.count,
                  fracture_rng=np.random.default_rng([scene.simulation.seed, 1]),
-                 resample_rng=np.random.default_rng([scene.simulation.seed, 2]))
+                 resample_rng=np.random.default_rng([scene.simulation.seed, 2]),
+                 measured_mass=float(nodes.mass.min(initial=np.inf)))
 
 
 def _min_support_radius(scene, nodes: Nodes) -> np.ndarray:

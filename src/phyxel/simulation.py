@@ -272,10 +272,17 @@ class Simulation:
 
     def advance(self, duration: float) -> int:
         """Simulate ``duration`` seconds (rounded to whole steps); returns the step count."""
-        steps = max(0, int(round(duration / self.model.time_step)))
-        for _ in range(steps):
-            self.step()
+        steps = self._advance_to(self.time + duration)
         self.check_health()
+        return steps
+
+    def _advance_to(self, time: float) -> int:
+        """Step until the clock is within half a step of ``time`` [s] (the step is a divisor
+        of a frame, but resampling may shrink it mid-frame); returns the step count."""
+        steps = 0
+        while self.time < time - 0.5 * self.model.time_step:
+            self.step()
+            steps += 1
         return steps
 
     # --- diagnostics ----------------------------------------------------------------------
@@ -362,13 +369,13 @@ class Simulation:
             run.write_frame(0, self, record)
             if progress:
                 progress(record)
+            start_time = self.time
             for frame in range(1, frame_count + 1):
                 start = wallclock.perf_counter()
-                for _ in range(self.model.substeps):
-                    self.step()
+                steps = self._advance_to(start_time + frame * self.model.frame_time)
                 wall = wallclock.perf_counter() - start
                 self.check_health(frame)
-                record = self.stats(frame, wall, self.model.substeps)
+                record = self.stats(frame, wall, steps)
                 run.write_frame(frame, self, record)
                 if progress:
                     progress(record)

@@ -18,6 +18,7 @@ refined until something lowers their Ω further.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -25,6 +26,8 @@ import numpy as np
 
 from phyxel.fracture.queries import crack_crossings
 from phyxel.fracture.surface import CrackSet
+from phyxel.integrate import timestep
+from phyxel.mechanics import _kernels as mech
 from phyxel.mls._kernels import displacement_gradients as field_gradients
 from phyxel.sampling.rebuild import rebuild_derived
 
@@ -190,7 +193,36 @@ def resample(world, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     added = world.nodes.count - start
     if added:
         log.info("resampling: %d nodes added (now %d)", added, world.nodes.count)
+        keep_stable(world)
     return np.concatenate(lineage) if lineage else np.zeros(0, np.int64)
+
+
+LIGHTER = 0.8
+"""The stable step is measured again when the lightest node is this much lighter than at
+the last measurement."""
+
+
+def keep_stable(world) -> None:
+    """Shrink the time step if new nodes made the discretisation stiffer than it allows.
+
+    A new node has a fraction of its parent's mass but its neighbours' shape functions count
+    it fully, so its frequency grows as 1/√(its mass): the leap-frog limit 2/ω_max is measured
+    again (power iteration on the force operator, as at start) whenever the lightest node got
+    lighter, and the step becomes cfl × that limit, still a divisor of a frame."""
+    model, nodes = world.model, world.nodes
+    lightest = float(nodes.mass.min())
+    if world.measured_mass is not None and lightest > LIGHTER * world.measured_mass:
+        return
+    world.measured_mass = lightest
+    omega = timestep.max_frequency(nodes, world.neighborhood, model.material_params,
+                                   world.buffers.stab_coef)
+    stable = timestep.stable_time_step(omega, float(model.material_params[:, mech.DAMPING].max()))
+    if model.cfl * stable >= model.time_step:
+        return
+    substeps = max(1, math.ceil(model.frame_time / (model.cfl * stable) - 1e-9))
+    world.model = dataclasses.replace(model, time_step=model.frame_time / substeps,
+                                      substeps=substeps, stable_time_step=stable)
+    log.info("resampling: time step now %.3g s (%d per frame)", world.model.time_step, substeps)
 
 
 def resample_stage(world) -> bool:
