@@ -142,7 +142,7 @@ def test_rereference_keeps_mass_shape_and_stress(F, elastic):
     nodes = sim.nodes
     assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
     np.testing.assert_allclose(nodes.position[: len(x)], x, atol=1e-12)
-    assert np.abs(nodes.displacement).max() == 0.0
+    assert np.abs(nodes.displacement).max() < 1e-12  # an affine field has no residual
     np.testing.assert_allclose(nodes.volume.sum(), volume * np.linalg.det(F), rtol=1e-12)
     np.testing.assert_allclose(sim.surfels.position(), surfels, atol=1e-9)
     after = np.array([_tensor(sim.stress[i]) for i in inner])
@@ -156,3 +156,48 @@ def test_a_cracked_body_does_not_rereference():
     sim.nodes.displacement[:] = 0.1 * sim.nodes.rest_position
     sim._update_forces()
     assert not rereference_stage(sim._world)
+
+
+GUM_BAR = """
+name = "gum_bar"
+[simulation]
+frames = 1
+gravity = [0.0, 0.0, 0.0]
+stabilization = 1.0
+[materials.gum]
+density = 1000.0
+young = 1.0e4
+poisson = 0.4
+plastic_yield = 0.02
+plastic_creep = 500.0
+plastic_max = 10.0
+rereference_strain = 0.1
+[[bodies]]
+name = "bar"
+material = "gum"
+shape = { kind = "box", size = [0.4, 0.1, 0.1] }
+resolution = 4
+surfels = 3000
+"""
+
+
+def test_a_plastic_bar_stretched_to_three_times_its_length_stays_whole_and_inside():
+    from phyxel.geometry.point_shape import PointSetShape
+
+    sim = Simulation(Scene.from_toml(GUM_BAR, base_dir="."))
+    nodes = sim.nodes
+    nodes.velocity[:, 0] = 10.0 * nodes.rest_position[:, 0]  # a uniform stretching rate
+    mass, count = nodes.mass.sum(), nodes.count
+    while np.ptp(sim.nodes.position[:, 0]) < 1.2:
+        sim.advance(1 / 30)
+        assert sim.time < 0.5, "the bar stopped stretching"
+    nodes = sim.nodes
+    assert sim._world.rereferences >= 5
+    assert np.isfinite(nodes.position).all() and np.isfinite(nodes.velocity).all()
+    assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
+    assert nodes.count >= count
+    assert sim.fragments().max() == 0  # still one piece
+    boundary = sim.surfels.kind == 0
+    x, n = sim.surfels.deformed()
+    surface = PointSetShape(x[boundary], n[boundary], sim.surfels.radius[boundary])
+    assert surface.signed_distance(nodes.position).max() < 0.25 * nodes.spacing.min()

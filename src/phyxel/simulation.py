@@ -37,7 +37,7 @@ from phyxel.mechanics.forces import (
 from phyxel.mechanics.rereference import rereference_stage
 from phyxel.mls.embedding import build_embedding, deform, point_gradient
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
-from phyxel.sampling.resample import resample_stage
+from phyxel.sampling.resample import keep_stable, resample_stage
 
 __all__ = ["Simulation", "SimulationBlowUp", "FrameReport"]
 
@@ -251,7 +251,10 @@ class Simulation:
     def _resample_stage(self) -> bool:
         """Re-reference and resample (§4–5); True if the nodes changed."""
         changed = rereference_stage(self._world)
-        return resample_stage(self._world) or changed
+        resampled = resample_stage(self._world)
+        if changed:
+            keep_stable(self._world, measure=True)
+        return resampled or changed
 
     def _fire_explosions(self) -> None:
         w = self._world

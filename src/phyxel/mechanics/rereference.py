@@ -4,7 +4,9 @@ A fixed reference configuration serves elastic and moderately plastic materials;
 flows far from its rest shape (bubble gum, clay) takes its current shape as its new rest shape
 when its Green strain grows past its material's ``rereference_strain``:
 
-* X ← x = X + u, u ← 0, V ← V det F (the rest volume of the current shape); velocities stay;
+* X ← x̄, the affine part of x = X + u about each node, u ← x − x̄ (zero for a smooth
+  deformation; see ``_smooth_positions``), V ← V det F (the rest volume of the current
+  shape); velocities stay; supports grow to keep the neighbours (``_kept_support``);
 * the plastic strain is absorbed by the new rest shape; the elastic strain is kept, pushed
   forward to the new frame, as a negative plastic strain: E_p ← −F⁻ᵀ (E − E_p) F⁻¹, so the
   stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
@@ -115,6 +117,29 @@ def _kept_support(world, rows: np.ndarray) -> np.ndarray:
     return np.clip(1.01 * reach[rows], h, np.maximum(h, SUPPORT_CAP * nodes.spacing[rows]))
 
 
+def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
+    """(n, 3) each node's position as its visible neighbours' first-order expansions place it,
+    x̄_i = Σ_j ŵ_ij (x_j + F_j (X_i − X_j)) (ŵ the normalised transparency weights): the
+    affine part of the deformation about the node. Nodes with no visible neighbour keep x_i.
+
+    The new rest shape is x̄, not x: the non-affine part x − x̄ (the hourglass pattern that
+    point collocation does not see, only the stabilisation does) stays a displacement that the
+    stabilisation keeps pulling back, instead of being frozen into the rest shape at every
+    re-reference, where it would pile up into a gap between two node layers."""
+    nodes, nbr = world.nodes, world.neighborhood
+    source = nbr.sources()
+    total = np.bincount(source, weights=nbr.transparency_weight, minlength=nodes.count)
+    weight = np.divide(nbr.transparency_weight, total[source],
+                       out=np.zeros_like(nbr.transparency_weight), where=total[source] > 0)
+    X, x = nodes.rest_position, nodes.position
+    j = nbr.indices
+    guess = x[j] + np.einsum("kab,kb->ka", np.eye(3) + G[j], X[source] - X[j])
+    out = np.zeros((nodes.count, 3))
+    for c in range(3):
+        out[:, c] = np.bincount(source, weights=weight * guess[:, c], minlength=nodes.count)
+    return np.where((total > 0)[:, None], out, x)
+
+
 def rereference(world, bodies: list[int]) -> None:
     """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
     nodes, surfels = world.nodes, world.surfels
@@ -143,8 +168,12 @@ def rereference(world, bodies: list[int]) -> None:
         surfels.rest_normal[chosen] = n[chosen]
         surfels.radius[chosen] *= np.maximum(stretch, 1.0)
     nodes.support_radius[rows] = _kept_support(world, rows)
-    nodes.rest_position[rows] += nodes.displacement[rows]
-    nodes.displacement[rows] = 0.0
+    smooth = _smooth_positions(world, G)[rows]
+    x = nodes.rest_position[rows] + nodes.displacement[rows]
+    free = nodes.constraint[rows] < 0
+    new_rest = np.where(free[:, None], smooth, x)
+    nodes.rest_position[rows] = new_rest
+    nodes.displacement[rows] = x - new_rest
     nodes.volume[rows] *= np.linalg.det(F)
     nodes.spacing[rows] *= np.cbrt(np.linalg.det(F))
     nodes.plastic_strain[rows] = -_voigt(pushed)

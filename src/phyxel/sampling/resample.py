@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -202,19 +203,26 @@ LIGHTER = 0.8
 the last measurement."""
 
 
-def keep_stable(world) -> None:
+def keep_stable(world, measure: bool = False) -> None:
     """Shrink the time step if new nodes made the discretisation stiffer than it allows.
 
     A new node has a fraction of its parent's mass but its neighbours' shape functions count
     it fully, so its frequency grows as 1/√(its mass): the leap-frog limit 2/ω_max is measured
     again (power iteration on the force operator, as at start) whenever the lightest node got
-    lighter, and the step becomes cfl × that limit, still a divisor of a frame."""
+    lighter (or ``measure`` says so: a re-referenced body packs its nodes closer across the
+    stretch), and the step becomes cfl × that limit, still a divisor of a frame."""
     model, nodes = world.model, world.nodes
     lightest = float(nodes.mass.min())
-    if world.measured_mass is not None and lightest > LIGHTER * world.measured_mass:
+    if not measure and world.measured_mass is not None and lightest > LIGHTER * world.measured_mass:
         return
     world.measured_mass = lightest
-    omega = timestep.max_frequency(nodes, world.neighborhood, model.material_params,
+    # the operator about the rest state without plastic strain: with E_p ≠ 0 (after a
+    # re-reference) the force at zero displacement is not zero and the linearisation breaks
+    probe = SimpleNamespace(count=nodes.count, constraint=nodes.constraint,
+                            rest_position=nodes.rest_position, volume=nodes.volume,
+                            material=nodes.material, mass=nodes.mass, spacing=nodes.spacing,
+                            plastic_strain=np.zeros_like(nodes.plastic_strain))
+    omega = timestep.max_frequency(probe, world.neighborhood, model.material_params,
                                    world.buffers.stab_coef)
     stable = timestep.stable_time_step(omega, float(model.material_params[:, mech.DAMPING].max()))
     if model.cfl * stable >= model.time_step:
