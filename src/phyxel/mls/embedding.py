@@ -42,28 +42,33 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
     """Embed rest-space points (m, 3) [m] in the nodes of their own body whose support
     h_j covers them; a point no support reaches takes its nearest node."""
     m = len(points)
-    rows: list[np.ndarray] = [np.empty(0, np.int64)] * m
+    sources, targets = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for body in np.unique(point_body):
         members = np.flatnonzero(node_body == body)
         pts = np.flatnonzero(point_body == body)
+        if len(members) == 0:
+            continue
         tree = cKDTree(rest_position[members])
         h = support_radius[members]
-        found = tree.query_ball_point(points[pts], r=float(h.max()))
-        _, nearest = tree.query(points[pts])
-        for local, hits in enumerate(found):
-            hits = np.asarray(hits, dtype=np.int64)
-            dist = np.linalg.norm(rest_position[members[hits]] - points[pts[local]], axis=1)
-            keep = hits[dist < h[hits]]
-            if len(keep) == 0:
-                keep = np.array([nearest[local]])
-            rows[pts[local]] = members[np.sort(keep)]
-    counts = np.array([len(r) for r in rows], dtype=np.int64)
+        # all (point, node) pairs within the largest radius, found in C, then each node's own
+        pairs = cKDTree(points[pts]).sparse_distance_matrix(tree, float(h.max()),
+                                                            output_type="ndarray")
+        pairs = pairs[pairs["v"] < h[pairs["j"]]]
+        covered = np.zeros(len(pts), bool)
+        covered[pairs["i"]] = True
+        lonely = np.flatnonzero(~covered)
+        nearest = tree.query(points[pts[lonely]])[1] if len(lonely) else np.zeros(0, np.int64)
+        sources += [pts[pairs["i"]], pts[lonely]]
+        targets += [members[pairs["j"]], members[np.asarray(nearest, np.int64)]]
+    source, target = np.concatenate(sources), np.concatenate(targets)
+    order = np.lexsort((target, source))
+    source, target = source[order], target[order]
+    counts = np.bincount(source, minlength=m).astype(np.int64)
     offsets = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    indices = (np.concatenate(rows) if m else np.empty(0, np.int64)).astype(np.int32)
+    indices = target.astype(np.int32)
     weight = np.empty(len(indices))
     _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight)
-    source = np.repeat(np.arange(m), counts)
     raw = weight_function(np.linalg.norm(points[source] - rest_position[indices], axis=1)
                           / support_radius[indices])
     single = counts == 1
