@@ -135,6 +135,10 @@ class Simulation:
         rest geometry)."""
         return self._world.model
 
+    @model.setter
+    def model(self, model) -> None:
+        self._world.model = model
+
     @property
     def time(self) -> float:
         """Simulated time [s]."""
@@ -275,17 +279,22 @@ class Simulation:
 
     def advance(self, duration: float) -> int:
         """Simulate ``duration`` seconds (rounded to whole steps); returns the step count."""
-        steps = self._advance_to(self.time + duration)
+        steps = self._steps(max(0, int(round(duration / self.model.time_step))),
+                            self.time + duration)
         self.check_health()
         return steps
 
-    def _advance_to(self, time: float) -> int:
-        """Step until the clock is within half a step of ``time`` [s] (the step is a divisor
-        of a frame, but resampling may shrink it mid-frame); returns the step count."""
-        steps = 0
-        while self.time < time - 0.5 * self.model.time_step:
+    def _steps(self, count: int, until: float) -> int:
+        """``count`` steps; if resampling shrinks the step on the way, steps on until the
+        clock is within half a step of ``until`` [s] instead. Returns the steps taken."""
+        dt, steps = self.model.time_step, 0
+        while steps < count and self.model.time_step == dt:
             self.step()
             steps += 1
+        if self.model.time_step != dt:
+            while self.time < until - 0.5 * self.model.time_step:
+                self.step()
+                steps += 1
         return steps
 
     # --- diagnostics ----------------------------------------------------------------------
@@ -375,7 +384,8 @@ class Simulation:
             start_time = self.time
             for frame in range(1, frame_count + 1):
                 start = wallclock.perf_counter()
-                steps = self._advance_to(start_time + frame * self.model.frame_time)
+                steps = self._steps(self.model.substeps,
+                                    start_time + frame * self.model.frame_time)
                 wall = wallclock.perf_counter() - start
                 self.check_health(frame)
                 record = self.stats(frame, wall, steps)
