@@ -69,6 +69,9 @@ class World:
     surfel_cuts: PairCuts | None = None
     contact: object = None
     crack_settings: dict = field(default_factory=dict)
+    resample_rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    rereferences: int = 0
+    measured_mass: float | None = None
 
     def __post_init__(self):
         if self.pair_cuts is None:
@@ -106,7 +109,8 @@ def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int
     depth = np.clip(-shape.signed_distance(volume.position), 0.0, None)
     n = len(X)
     nodes = {
-        "rest_position": X, "velocity": velocity, "mass": mass, "volume": volume.volume,
+        "rest_position": X, "origin": X, "velocity": velocity, "mass": mass,
+        "volume": volume.volume,
         "support_radius": volume.support_radius, "spacing": volume.cell_size,
         "contact_radius": np.minimum(depth, volume.cell_size),
         "material": np.full(n, material_index), "body": np.full(n, index),
@@ -217,13 +221,31 @@ def build_world(scene) -> World:
         contact_friction=scene.simulation.contact_friction,
         self_contact=scene.simulation.self_contact,
         rigid_fragment_nodes=scene.simulation.rigid_fragment_nodes,
+        resample_omega=scene.simulation.resample_omega,
+        min_support_radius=_min_support_radius(scene, nodes),
+        rereference_strain=np.array([m.rereference_strain for m in materials]),
     )
     model = _with_control(scene, model, nodes, surfels)
+    nodes.initial_omega[:] = nbr.omega()
     nodes.threshold[:] = _initiation_thresholds(model, nodes, nbr)
     return World(model=model, nodes=nodes, surfels=surfels, sheets=sheets, neighborhood=nbr,
                  embedding=embedding, buffers=buffers, contact_force=np.zeros((nodes.count, 3)),
                  rest_tree=cKDTree(nodes.rest_position), boundary_surfels=surfels.count,
-                 fracture_rng=np.random.default_rng([scene.simulation.seed, 1]))
+                 fracture_rng=np.random.default_rng([scene.simulation.seed, 1]),
+                 resample_rng=np.random.default_rng([scene.simulation.seed, 2]),
+                 measured_mass=float(nodes.mass.min(initial=np.inf)))
+
+
+def _min_support_radius(scene, nodes: Nodes) -> np.ndarray:
+    """(b,) the smallest support radius resampling may give a node of each body [m]: the
+    fraction ``simulation.resample_min_radius`` of the body's smallest initial radius, but
+    never below 1.25 cfl of it, so that the fixed time step stays stable (the stable step
+    scales with h)."""
+    fraction = max(scene.simulation.resample_min_radius, 1.25 * scene.simulation.cfl)
+    out = np.zeros(len(scene.bodies))
+    for b in range(len(scene.bodies)):
+        out[b] = fraction * float(nodes.support_radius[nodes.body == b].min(initial=np.inf))
+    return out
 
 
 def fracture_interval(materials, nodes: Nodes, dt: float) -> int:

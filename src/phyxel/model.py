@@ -58,6 +58,9 @@ class Model:
     one piece collide too; rigid_fragment_nodes : pieces with fewer nodes move rigidly (0: off).
     control : ``phyxel.fracture.control.FractureControl`` (painted cracks, threshold
     textures, pre-scoring), None without any.
+    resample_omega : Ω_min of dynamic resampling (§4), 0 = off; min_support_radius : (b,) the
+    smallest support radius resampling gives a node of each body [m]; rereference_strain : (m,)
+    Green strain norm at which a body of each material re-references (inf = never, §5).
     """
 
     name: str
@@ -89,6 +92,9 @@ class Model:
     self_contact: bool = False
     rigid_fragment_nodes: int = 8
     control: object = None
+    resample_omega: float = 0.0
+    min_support_radius: np.ndarray | None = None
+    rereference_strain: np.ndarray | None = None
 
     @property
     def frame_time(self) -> float:

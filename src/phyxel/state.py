@@ -83,6 +83,8 @@ class Nodes(_Columns):
         "threshold": ((), np.float64),
         "score_gain": ((), np.float64),
         "score_normal": ((3,), np.float64),
+        "origin": ((3,), np.float64),
+        "initial_omega": ((), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -114,6 +116,14 @@ class Nodes(_Columns):
     score_normal = _column(
         "score_normal", "(n, 3) float64, rest-space unit normal of the pre-scoring level set "
         "(where score_gain > 0)"
+    )
+    origin = _column(
+        "origin", "(n, 3) float64, rest position in the frame of t = 0 [m], where prescribed "
+        "motions are defined (it differs from rest_position once a body re-references)"
+    )
+    initial_omega = _column(
+        "initial_omega", "(n,) float64, Ω_i of the initial sampling (its neighbour count); "
+        "resampling holds a node to min(Ω_min, this), so it never rewrites the initial sampling"
     )
 
     @property

@@ -42,30 +42,33 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
     """Embed rest-space points (m, 3) [m] in the nodes of their own body whose support
     h_j covers them; a point no support reaches takes its nearest node."""
     m = len(points)
-    point_rows, node_rows = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    sources, targets = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     for body in np.unique(point_body):
         members = np.flatnonzero(node_body == body)
         pts = np.flatnonzero(point_body == body)
+        if len(members) == 0:
+            continue
         tree = cKDTree(rest_position[members])
         h = support_radius[members]
-        # every (point, node) pair within the largest support, found in C, then each
-        # node's own support applied; a point no support reaches takes its nearest node
+        # all (point, node) pairs within the largest radius, found in C, then each node's own
         pairs = cKDTree(points[pts]).sparse_distance_matrix(tree, float(h.max()),
                                                             output_type="ndarray")
         pairs = pairs[pairs["v"] < h[pairs["j"]]]
-        lonely = np.setdiff1d(np.arange(len(pts)), pairs["i"])
-        _, nearest = tree.query(points[pts[lonely]]) if len(lonely) else (None, [])
-        point_rows += [pts[pairs["i"]], pts[lonely]]
-        node_rows += [members[pairs["j"]], members[np.asarray(nearest, np.int64)]]
-    point_of, node_of = np.concatenate(point_rows), np.concatenate(node_rows)
-    order = np.lexsort((node_of, point_of))
-    counts = np.bincount(point_of, minlength=m).astype(np.int64)
+        covered = np.zeros(len(pts), bool)
+        covered[pairs["i"]] = True
+        lonely = np.flatnonzero(~covered)
+        nearest = tree.query(points[pts[lonely]])[1] if len(lonely) else np.zeros(0, np.int64)
+        sources += [pts[pairs["i"]], pts[lonely]]
+        targets += [members[pairs["j"]], members[np.asarray(nearest, np.int64)]]
+    source, target = np.concatenate(sources), np.concatenate(targets)
+    order = np.lexsort((target, source))
+    source, target = source[order], target[order]
+    counts = np.bincount(source, minlength=m).astype(np.int64)
     offsets = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    indices = node_of[order].astype(np.int32)
+    indices = target.astype(np.int32)
     weight = np.empty(len(indices))
     _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight)
-    source = np.repeat(np.arange(m), counts)
     raw = weight_function(np.linalg.norm(points[source] - rest_position[indices], axis=1)
                           / support_radius[indices])
     single = counts == 1
