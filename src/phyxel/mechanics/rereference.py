@@ -30,7 +30,6 @@ import logging
 
 import numpy as np
 
-from phyxel.fracture.index import GrowingIndex
 from phyxel.geometry.point_shape import PointSetShape
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import deform, point_gradient
@@ -185,7 +184,6 @@ def rereference(world, bodies: list[int]) -> None:
                                   surfels.radius[boundary])
             bodies_geometry[b] = BodyGeometry(shape, np.eye(3), np.zeros(3))
     world.model = dataclasses.replace(world.model, bodies=tuple(bodies_geometry))
-    world.surfel_index = GrowingIndex()
     touched = world.neighborhood.touched is not None
     rebuild_derived(world, members, surfel_rows=chosen)
     if touched:

@@ -124,8 +124,9 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     old_source = embedding.source()
     parts = [old_source[changed[embedding.indices]]]
     if len(moved):
-        parts.append(world.surfel_index.query_ball(surfels.rest_position, X[moved],
-                                                   float(h[moved].max())))
+        near = cKDTree(X[moved]).sparse_distance_matrix(
+            cKDTree(surfels.rest_position), float(h[moved].max()), output_type="ndarray")
+        parts.append(np.asarray(near["j"], np.int64))
     if extra is not None:
         parts.append(np.asarray(extra, np.int64))
     rows = np.unique(np.concatenate(parts))
