@@ -17,6 +17,7 @@ name = "cube"
 [simulation]
 frames = 1
 gravity = [0.0, 0.0, 0.0]
+resample_omega = 10.0
 [materials.m]
 density = 1000.0
 young = 1.0e5
@@ -163,6 +164,7 @@ name = "gum_bar"
 [simulation]
 frames = 1
 gravity = [0.0, 0.0, 0.0]
+resample_omega = 10.0
 stabilization = 1.0
 [materials.gum]
 density = 1000.0

@@ -273,10 +273,10 @@ class SimulationSettings(_Strict):
         "fraction of the elastic stiffness (Ganzenmüller 2015). 0 turns it off.",
     )
     resample_omega: Annotated[float, _Range(lo=0)] = Field(
-        10.0,
-        description="Ω_min of dynamic resampling (Pauly et al. 2005, §4): a node whose "
-        "normalised weight sum Ω falls below it (and below its initial Ω) gets new nodes in its "
-        "support, >= 0; 0 turns resampling off.",
+        0.0,
+        description="Ω_min of dynamic resampling (Pauly et al. 2005, §4; the paper uses 10): a "
+        "node whose normalised weight sum Ω falls below it (and below its initial Ω) gets new "
+        "nodes in its support, >= 0; 0 (the default) turns resampling off.",
     )
     resample_min_radius: Annotated[float, _Range(lo=0, hi=1, lo_open=True)] = Field(
         0.85,
