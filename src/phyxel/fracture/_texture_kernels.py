@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
+from phyxel.geometry._kernels import perlin
 
 __all__ = ["permutation", "fbm_field", "vein_field", "trilinear_field"]
 
@@ -22,54 +23,9 @@ def permutation(seed: int) -> np.ndarray:
 
 
 @njit
-def _fade(t):
-    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
-
-
-@njit
-def _grad(h, x, y, z):
-    # dot product with one of Perlin's 12 edge gradients (16 with repeats)
-    h = h & 15
-    u = x if h < 8 else y
-    if h < 4:
-        v = y
-    elif h == 12 or h == 14:
-        v = x
-    else:
-        v = z
-    return (u if (h & 1) == 0 else -u) + (v if (h & 2) == 0 else -v)
-
-
-@njit
 def gradient_noise(perm, x, y, z):
     """Improved gradient noise (Perlin 2002) at (x, y, z), in [−1, 1]; 0 at integer points."""
-    fx, fy, fz = math.floor(x), math.floor(y), math.floor(z)
-    X, Y, Z = int(fx) & 255, int(fy) & 255, int(fz) & 255
-    x -= fx
-    y -= fy
-    z -= fz
-    u, v, w = _fade(x), _fade(y), _fade(z)
-    A = perm[X] + Y
-    AA = perm[A] + Z
-    AB = perm[A + 1] + Z
-    B = perm[X + 1] + Y
-    BA = perm[B] + Z
-    BB = perm[B + 1] + Z
-    g000 = _grad(perm[AA], x, y, z)
-    g100 = _grad(perm[BA], x - 1, y, z)
-    g010 = _grad(perm[AB], x, y - 1, z)
-    g110 = _grad(perm[BB], x - 1, y - 1, z)
-    g001 = _grad(perm[AA + 1], x, y, z - 1)
-    g101 = _grad(perm[BA + 1], x - 1, y, z - 1)
-    g011 = _grad(perm[AB + 1], x, y - 1, z - 1)
-    g111 = _grad(perm[BB + 1], x - 1, y - 1, z - 1)
-    l1 = g000 + u * (g100 - g000)
-    l2 = g010 + u * (g110 - g010)
-    l3 = g001 + u * (g101 - g001)
-    l4 = g011 + u * (g111 - g011)
-    m1 = l1 + v * (l2 - l1)
-    m2 = l3 + v * (l4 - l3)
-    value = m1 + w * (m2 - m1)
+    value = perlin(perm, x, y, z)
     return min(1.0, max(-1.0, value))
 
 

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
+from phyxel.geometry._kernels import perlin
 
 # columns of the per-splat setup table
 S_C = 0        # centre, camera space (3)
@@ -352,58 +353,6 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
 
 # ---------------------------------------------------------------------------------------------
 # noise
-
-
-@njit
-def _fade(t):
-    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
-
-
-@njit
-def _grad(h, x, y, z):
-    h = h & 15
-    u = x if h < 8 else y
-    if h < 4:
-        v = y
-    elif h == 12 or h == 14:
-        v = x
-    else:
-        v = z
-    return (u if (h & 1) == 0 else -u) + (v if (h & 2) == 0 else -v)
-
-
-@njit
-def perlin(perm, x, y, z):
-    """Improved gradient noise in about [−1, 1] (Perlin 2002, "Improving Noise");
-    perm : (512,) int64, a permutation of 0..255 repeated twice."""
-    fx = math.floor(x)
-    fy = math.floor(y)
-    fz = math.floor(z)
-    X = int(fx) & 255
-    Y = int(fy) & 255
-    Z = int(fz) & 255
-    x -= fx
-    y -= fy
-    z -= fz
-    u = _fade(x)
-    v = _fade(y)
-    w = _fade(z)
-    A = perm[X] + Y
-    AA = perm[A] + Z
-    AB = perm[A + 1] + Z
-    B = perm[X + 1] + Y
-    BA = perm[B] + Z
-    BB = perm[B + 1] + Z
-    l1 = _grad(perm[AA], x, y, z) + u * (_grad(perm[BA], x - 1, y, z) - _grad(perm[AA], x, y, z))
-    l2 = (_grad(perm[AB], x, y - 1, z)
-          + u * (_grad(perm[BB], x - 1, y - 1, z) - _grad(perm[AB], x, y - 1, z)))
-    l3 = (_grad(perm[AA + 1], x, y, z - 1)
-          + u * (_grad(perm[BA + 1], x - 1, y, z - 1) - _grad(perm[AA + 1], x, y, z - 1)))
-    l4 = (_grad(perm[AB + 1], x, y - 1, z - 1)
-          + u * (_grad(perm[BB + 1], x - 1, y - 1, z - 1) - _grad(perm[AB + 1], x, y - 1, z - 1)))
-    m1 = l1 + v * (l2 - l1)
-    m2 = l3 + v * (l4 - l3)
-    return m1 + w * (m2 - m1)
 
 
 @njit
