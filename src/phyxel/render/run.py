@@ -9,6 +9,7 @@ pictures. Colours come from the manifest: sheet → body → material ``color``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from collections.abc import Callable
@@ -19,7 +20,7 @@ import numpy as np
 
 from phyxel.io.ply import read_surfels
 from phyxel.render.camera import View, auto_camera
-from phyxel.render.splat import Ground, Light, Look, render_splats, to_srgb8
+from phyxel.render.splat import Ground, Light, Look, ground_fade, render_splats, to_srgb8
 from phyxel.render.splat_frame import SplatFrame, tangent_axes
 
 __all__ = ["ENGINES", "LiveRenderer", "RenderError", "RenderSetup", "RunFrames", "parse_frames",
@@ -165,6 +166,8 @@ class RenderSetup:
                       for light in settings.lights]
         look = Look(background=settings.background, supersampling=settings.supersampling,
                     bump_amplitude=settings.bump_amplitude, bump_scale=settings.bump_scale)
+        if ground is not None:  # fixed like the camera: a per-frame fade swims
+            ground = dataclasses.replace(ground, fade=ground_fade(first, ground))
         return cls(view, lights, ground, look)
 
 

@@ -25,7 +25,8 @@ from phyxel.render import _kernels
 from phyxel.render.camera import View
 from phyxel.render.splat_frame import SplatFrame
 
-__all__ = ["Light", "Ground", "Look", "splat_buffers", "render_splats", "to_srgb8"]
+__all__ = ["Light", "Ground", "Look", "ground_fade", "splat_buffers", "render_splats",
+           "to_srgb8"]
 
 TILE = 32
 """Tile edge [pixels] of the parallel splatting pass."""
@@ -50,11 +51,14 @@ class Light:
 @dataclass(frozen=True)
 class Ground:
     """An infinite ground plane through ``point`` (3,) with unit ``normal`` (3,), linear RGB
-    ``color`` (3,)."""
+    ``color`` (3,); ``fade`` (6,): the centre (3) of its fade into the background, the radii
+    where the fade starts and ends, and the checker size [m] (None: from each frame's bounds;
+    an animation fixes it, see :func:`ground_fade`, or the ground swims as the bodies move)."""
 
     point: np.ndarray
     normal: np.ndarray
     color: np.ndarray = field(default_factory=lambda: np.array([0.62, 0.62, 0.6]))
+    fade: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -151,6 +155,15 @@ def _nice(length: float) -> float:
     return 10.0 * power
 
 
+def ground_fade(frame: SplatFrame, ground: Ground) -> np.ndarray:
+    """(6,) the ground's fade for ``frame``: centred under its bounding sphere, fading from 2
+    to 6 radii, checkers of a round length near half a radius."""
+    center, radius = _bounding_sphere(frame) if frame.count else (np.zeros(3), 1.0)
+    n = np.asarray(ground.normal, np.float64)
+    foot = center - float((center - ground.point) @ n) * n
+    return np.concatenate([foot, [2.0 * radius, 6.0 * radius, _nice(0.5 * radius)]])
+
+
 def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: list[Light],
                   ground: Ground | None, look: Look = Look()) -> np.ndarray:
     """A shaded image (H, W, 3) float64 linear RGB of the splats, seen by ``view``."""
@@ -185,9 +198,7 @@ def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: lis
     if ground is not None:
         ground_row = np.concatenate([ground.point, ground.normal, [1.0]])
         ground_color = np.asarray(ground.color, np.float64)
-        n = np.asarray(ground.normal, np.float64)
-        foot = center - float((center - ground.point) @ n) * n
-        fade = np.concatenate([foot, [2.0 * radius, 6.0 * radius, _nice(0.5 * radius)]])
+        fade = ground.fade if ground.fade is not None else ground_fade(frame, ground)
     else:
         ground_row = np.zeros(7)
         ground_color = np.zeros(3)
