@@ -269,3 +269,26 @@ def test_a_painted_plane_is_sampled_on_the_surface_and_the_plane():
     # the crack plane is the painted plane (perpendicular to every face it crosses)
     np.testing.assert_allclose(np.abs(painted.normal @ geometry.rotation[:, 0]), 1.0,
                                atol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_prescored_plane_makes_the_pulled_bar_break_on_it():
+    """Molino et al.'s pre-scoring in a whole simulation: a uniformly pulled bar breaks
+    where its own stress field decides (measured 5.5 node spacings from x = 0.06) without
+    it, and on the pre-scored plane x = 0.06 with it."""
+    def bar(prescoring):
+        scene = _pulled_bar(None)
+        body = scene.bodies[0].model_dump(exclude_unset=True)
+        body.pop("threshold_texture", None)
+        data = scene.model_dump(exclude_unset=True)
+        data["bodies"] = [{**body, **({"prescoring": prescoring} if prescoring else {})}]
+        return Simulation(Scene.from_dict(data))
+
+    plane = [{"kind": "plane", "point": [0.06, 0, 0], "normal": [1, 0, 0], "width": 0.02,
+              "strength": 1.0}]
+    for prescoring, on_plane in ((None, False), (plane, True)):
+        sim = bar(prescoring)
+        spacing = float(sim.nodes.spacing.mean())
+        vertices = _grow(sim, depth=0.02)
+        off = np.abs(vertices[:, 0] - 0.06).max()
+        assert (off < spacing) == on_plane, (prescoring is not None, off / spacing)
