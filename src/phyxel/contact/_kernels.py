@@ -544,6 +544,21 @@ def _set_velocities(members, v, r, P, M, omega):
         v[i, 2] = P[2] / M + omega[0] * r[q, 1] - omega[1] * r[q, 0]
 
 
+@njit
+def _kicked_momenta(group, X, u, v, mass, force, gravity, half_dt, r, frame, load):
+    """A rigid fragment's mass M, linear and angular momentum P, L from its nodes (r, frame
+    filled as by ``_rigid_frame``), after a half kick P += ½Δt F, L += ½Δt τ."""
+    _rigid_frame(group, X, u, v, mass, r, frame)
+    M = frame[0]
+    P = frame[4:7].copy()
+    L = frame[7:10].copy()
+    _load(group, mass, r, force, gravity, M, load)
+    for a in range(3):
+        P[a] += half_dt * load[a]
+        L[a] += half_dt * load[3 + a]
+    return M, P, L
+
+
 @njit_parallel
 def rigid_kick_drift(offsets, members, X, u, v, mass, force, gravity, half_dt, dt):
     """First half of a rigid leap-frog step for every rigid fragment (CSR ``offsets``,
@@ -558,14 +573,8 @@ def rigid_kick_drift(offsets, members, X, u, v, mass, force, gravity, half_dt, d
         turned = np.empty((k, 3))
         frame = np.empty(10)
         load = np.empty(6)
-        _rigid_frame(group, X, u, v, mass, r, frame)
-        M = frame[0]
-        P = frame[4:7].copy()
-        L = frame[7:10].copy()
-        _load(group, mass, r, force, gravity, M, load)
-        for a in range(3):
-            P[a] += half_dt * load[a]
-            L[a] += half_dt * load[3 + a]
+        M, P, L = _kicked_momenta(group, X, u, v, mass, force, gravity, half_dt, r, frame,
+                                  load)
         omega = _angular_velocity(group, mass, r, L)
         _rotate(r, 0.5 * dt * omega, turned)
         omega = _angular_velocity(group, mass, turned, L)
@@ -587,12 +596,6 @@ def rigid_kick(offsets, members, X, u, v, mass, force, gravity, half_dt):
         r = np.empty((group.shape[0], 3))
         frame = np.empty(10)
         load = np.empty(6)
-        _rigid_frame(group, X, u, v, mass, r, frame)
-        M = frame[0]
-        P = frame[4:7].copy()
-        L = frame[7:10].copy()
-        _load(group, mass, r, force, gravity, M, load)
-        for a in range(3):
-            P[a] += half_dt * load[a]
-            L[a] += half_dt * load[3 + a]
+        M, P, L = _kicked_momenta(group, X, u, v, mass, force, gravity, half_dt, r, frame,
+                                  load)
         _set_velocities(group, v, r, P, M, _angular_velocity(group, mass, r, L))
