@@ -54,6 +54,16 @@ def test_run_writes_the_run_directory(scene_file, tmp_path, capsys):
     assert "run complete" in capsys.readouterr().out
 
 
+def test_preview_runs_coarser_into_a_preview_directory(scene_file, capsys):
+    from phyxel import Simulation, load_scene
+
+    assert main(["run", str(scene_file), "--preview", "--frames", "1"]) == 0
+    manifest = json.loads((scene_file.parent / "runs" / "tiny-preview" / "manifest.json")
+                          .read_text())
+    assert manifest["scene"]["bodies"][0]["resolution"] == 2
+    assert manifest["nodes"] < Simulation(load_scene(scene_file)).nodes.count
+
+
 @pytest.mark.parametrize("text,needle", [
     (SCENE.replace("poisson = 0.3", "poisson = 0.5"), "materials.rubber.poisson"),
     (SCENE.replace("young", "yung"), "did you mean"),

@@ -13,7 +13,8 @@ from phyxel import Simulation, load_scene
 from phyxel.io.ply import read_surfels
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENES = sorted((ROOT / "scenes").glob("**/*.toml"))
+SCENES = sorted(p for p in (ROOT / "scenes").glob("**/*.toml") if "paper" not in p.parts)
+"""The paper's scenes run in preview instead (tests/test_paper_scenes.py)."""
 MESHES = ROOT.parent / "shared" / "data" / "meshes"
 
 

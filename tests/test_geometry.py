@@ -286,3 +286,30 @@ def test_mesh_surface_samples_lie_on_the_mesh():
     facet = shape.geometric_normal(points, normals)
     assert np.mean(np.einsum("ij,ij->i", normals, facet) > 0.5) > 0.999
     np.testing.assert_array_equal(sheet, 0)
+
+
+def test_pierced_cube_is_the_cube_minus_its_cavity_and_tunnels():
+    """The CSG mesh agrees with the set it stands for (cube ∖ (sphere ∪ three cylinders)) at
+    random points away from the surfaces, and is one closed surface of genus > 0."""
+    from phyxel.geometry.procedural import pierced_cube
+
+    size, cavity, tunnel = 0.3, 0.42, 0.25
+    shape = pierced_cube(size, cavity, tunnel)
+    points = np.random.default_rng(3).uniform(-0.5 * size, 0.5 * size, (20000, 3))
+    r_cavity, r_tunnel = cavity * size, tunnel * size
+    radial = [np.hypot(points[:, (k + 1) % 3], points[:, (k + 2) % 3]) for k in range(3)]
+    distance_to_holes = np.minimum.reduce(
+        [np.linalg.norm(points, axis=1) - r_cavity, *(r - r_tunnel for r in radial)])
+    exact = distance_to_holes > 0.0
+    clear = np.abs(distance_to_holes) > 0.01 * size  # facets lie within ~0.2% of the edge
+    inside = shape.signed_distance(points) < 0.0
+    np.testing.assert_array_equal(inside[clear], exact[clear])
+    assert shape.mesh.is_watertight and shape.mesh.euler_number < 2
+    assert len(shape.sheets()) > 1  # the tunnels meet the faces at creases
+
+
+def test_pierced_cube_rejects_tunnels_wider_than_its_cavity():
+    from phyxel.geometry.procedural import pierced_cube
+
+    with pytest.raises(GeometryError, match="tunnel < cavity"):
+        pierced_cube(0.3, 0.2, 0.3)

@@ -235,3 +235,18 @@ def test_surface_sampling_is_deterministic():
     for name in ("position", "normal", "radius", "sheet"):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
     assert first.sheets == second.sheets
+
+
+def test_fractional_octree_level_lies_between_the_integer_levels():
+    """A fractional level refines ⌈L⌉ levels in an enlarged cube: the finest cell is
+    cube / 2^L, the node count lies between those of the neighbouring whole levels, and a
+    whole level is sampled exactly as before."""
+    shape = SphereShape(0.1)
+    counts = {level: len(sample_volume(shape, level, np.random.default_rng(0)).position)
+              for level in (3, 3.5, 4)}
+    assert counts[3] < counts[3.5] < counts[4]
+    leaves = build_octree(shape, 3.5)
+    fine = leaves.size.min()
+    assert fine == pytest.approx(0.2 * (1 + 2 ** -4.5) / 2 ** 3.5)
+    whole = build_octree(shape, 4)
+    assert whole.size.min() == pytest.approx(0.2 * (1 + 2 ** -5) / 2 ** 4)

@@ -292,7 +292,7 @@ ERROR_CASES = [
     (
         ("bodies", 0, "shape", "kind"),
         "cube",
-        ["bodies[0].shape", "unknown kind", "cube", "box, sphere, cylinder, mesh"],
+        ["bodies[0].shape", "unknown kind", "cube", "box, sphere, cylinder, pierced_cube, mesh"],
     ),
     (("bodies", 0, "shape"), {"radius": 1.0}, ["bodies[0].shape", "'kind'", "box, sphere"]),
     (("bodies", 0, "resolution"), 12, ["bodies[0].resolution", "[1, 9]", "12"]),
@@ -494,3 +494,28 @@ def test_json_schema_carries_the_ranges():
     poisson = schema["$defs"]["Material"]["properties"]["poisson"]
     assert poisson["exclusiveMinimum"] == -1 and poisson["exclusiveMaximum"] == 0.5
     assert "description" in poisson
+
+
+def test_preview_is_one_octree_level_coarser_with_a_quarter_of_the_surfels(tmp_path):
+    scene = Scene.from_toml(
+        'name = "p"\n[materials.m]\ndensity = 1000.0\nyoung = 1e5\npoisson = 0.3\n'
+        '[[bodies]]\nname = "a"\nmaterial = "m"\nshape = { kind = "sphere", radius = 0.1 }\n'
+        'resolution = 5.5\nsurfels = 40000\n'
+        '[[bodies]]\nname = "b"\nmaterial = "m"\nshape = { kind = "sphere", radius = 0.1 }\n'
+        'resolution = 2\nsurfels = 1500\n', base_dir=tmp_path)
+    preview = scene.preview()
+    assert [(b.resolution, b.surfels) for b in preview.bodies] == [(4.5, 10000), (2, 1500)]
+    assert preview.output_directory() == tmp_path / "runs" / "p-preview"
+    assert preview.base_dir == scene.base_dir
+    assert [(b.resolution, b.surfels) for b in scene.bodies] == [(5.5, 40000), (2, 1500)]
+
+
+def test_pierced_cube_needs_tunnels_narrower_than_the_cavity():
+    data = {"name": "p", "materials": {"m": {"density": 1.0, "young": 1.0, "poisson": 0.3}},
+            "bodies": [{"name": "a", "material": "m",
+                        "shape": {"kind": "pierced_cube", "size": 0.2, "cavity": 0.2,
+                                  "tunnel": 0.3}}]}
+    with pytest.raises(SceneError) as error:
+        Scene.from_dict(data)
+    assert "bodies[0].shape" in str(error.value) and "tunnel must be less than cavity" in \
+        str(error.value)

@@ -92,13 +92,14 @@ def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int
                  density: float) -> _BodySamples:
     """Nodes and surfels of one body in world coordinates (rest space = world at t = 0)."""
     try:
-        shape = make_shape(_shape_spec(body.shape, scene.base_dir))
+        spec, resolution = _shape_spec(body, scene.base_dir)
+        shape = make_shape(spec)
         rng = np.random.default_rng([scene.simulation.seed, index])
-        volume = sample_volume(shape, body.resolution, rng)
+        volume = sample_volume(shape, resolution, rng)
         surface = sample_surface(shape, body.surfels, rng)
     except ValueError as error:  # GeometryError included: say which body
         raise GeometryError(
-            f"bodies[{index}] ('{body.name}', resolution {body.resolution}): {error}"
+            f"bodies[{index}] ('{body.name}', resolution {body.resolution:g}): {error}"
         ) from None
     R = Rotation.from_euler("xyz", body.rotation, degrees=True).as_matrix()
     offset = np.asarray(body.position, dtype=float)
@@ -131,11 +132,19 @@ def _sample_body(scene, index: int, body, material_index: int, sheet_offset: int
     return _BodySamples(nodes, surfels, sheets, BodyGeometry(shape, R, offset))
 
 
-def _shape_spec(shape, base_dir):
-    """The scene's shape with a mesh path made absolute (relative to the scene file)."""
+def _shape_spec(body, base_dir) -> tuple[object, float]:
+    """The body's shape and octree level, a mesh path made absolute (relative to the scene
+    file), or the mesh's fallback when its file is missing."""
+    shape = body.shape
     if shape.kind != "mesh":
-        return shape
-    return shape.model_copy(update={"path": str(shape.resolved_path(base_dir))})
+        return shape, body.resolution
+    path = shape.resolved_path(base_dir)
+    if shape.fallback is not None and not path.is_file():
+        fallback = shape.fallback
+        log.warning("body %s: mesh file %s not found, using its fallback shape (%s)",
+                    body.name, path, fallback.shape.kind)
+        return fallback.shape, fallback.resolution or body.resolution
+    return shape.model_copy(update={"path": str(path)}), body.resolution
 
 
 def _assign_constraints(scene, nodes: Nodes) -> ConstraintSet:

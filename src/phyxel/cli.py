@@ -44,6 +44,11 @@ def _parser() -> argparse.ArgumentParser:
                           "animation.mp4 at the end")
     info = sub.add_parser("info", help="sample a scene and print its size and time step")
     info.add_argument("scene", type=Path, help="scene file (TOML)")
+    for command in (run, info):
+        command.add_argument("--preview", action="store_true",
+                             help="reduced resolution for a quick look: one octree level "
+                                  "coarser (about 8x fewer nodes), 1/4 of the surfels; "
+                                  "the run directory gets a -preview suffix")
     render = sub.add_parser("render", help="render a run directory to PNGs and animation.mp4")
     render.add_argument("run_dir", type=Path, help="run directory (written by `phyxel run`)")
     render.add_argument("--engine", choices=("splat", "povray"), default="splat",
@@ -92,16 +97,18 @@ def _size_table(sim, frames: int | None = None) -> Table:
     return table
 
 
-def _load(scene_path: Path):
+def _load(scene_path: Path, preview: bool = False):
     from phyxel import Simulation, load_scene
 
     scene = load_scene(scene_path)
-    with console.status(f"sampling {scene_path} …"):
+    if preview:
+        scene = scene.preview()
+    with console.status(f"sampling {scene_path}{' (preview)' if preview else ''} …"):
         return Simulation(scene)
 
 
 def _cmd_info(args) -> int:
-    sim = _load(args.scene)
+    sim = _load(args.scene, args.preview)
     Console().print(_size_table(sim))
     return 0
 
@@ -112,7 +119,7 @@ def _cmd_run(args) -> int:
     if args.frames is not None and args.frames < 1:
         console.print(f"[red]error:[/] --frames must be at least 1, got {args.frames}")
         return EXIT_USER_ERROR
-    sim = _load(args.scene)
+    sim = _load(args.scene, args.preview)
     frames = args.frames or sim.model.frames
     out = args.output or sim.scene.output_directory()
     console.print(_size_table(sim, frames))

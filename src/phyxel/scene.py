@@ -50,7 +50,9 @@ __all__ = [
     "Force",
     "Light",
     "Material",
+    "MeshFallback",
     "MeshScore",
+    "PiercedCubeShape",
     "MeshShape",
     "NoiseTexture",
     "Obstacle",
@@ -400,6 +402,47 @@ class CylinderShape(_Strict):
     height: Positive = Field(description="Height along y [m] (> 0).")
 
 
+class PiercedCubeShape(_Strict):
+    """Cube hollowed by a central spherical cavity and pierced along x, y and z by round
+    tunnels that open into it: a procedural hollow sculpture."""
+
+    kind: Literal["pierced_cube"] = "pierced_cube"
+    size: Positive = Field(description="Edge length [m] (> 0).")
+    cavity: Annotated[float, _Range(lo=0, hi=0.5, lo_open=True, hi_open=True)] = Field(
+        0.42, description="Radius of the central cavity as a fraction of the edge, in (0, 0.5)."
+    )
+    tunnel: Annotated[float, _Range(lo=0, hi=0.5, lo_open=True, hi_open=True)] = Field(
+        0.25, description="Radius of the tunnels as a fraction of the edge, in (0, 0.5), "
+        "less than `cavity`."
+    )
+
+    @model_validator(mode="after")
+    def _tunnels_open_into_cavity(self) -> "PiercedCubeShape":
+        if not self.tunnel < self.cavity:
+            raise PydanticCustomError(
+                "scene_pierced_cube",
+                "tunnel must be less than cavity (the tunnels open into the cavity), got "
+                "tunnel = {tunnel}, cavity = {cavity}",
+                {"tunnel": _show(self.tunnel), "cavity": _show(self.cavity)},
+            )
+        return self
+
+
+Primitive = Annotated[BoxShape | SphereShape | CylinderShape | PiercedCubeShape,
+                      Field(discriminator="kind")]
+"""A shape that needs no file: box | sphere | cylinder | pierced_cube."""
+
+
+class MeshFallback(_Strict):
+    """What a body is made of when its mesh file is missing."""
+
+    shape: Primitive = Field(description="The stand-in shape: box | sphere | cylinder | "
+                             "pierced_cube.")
+    resolution: Annotated[float, _Range(lo=1, hi=9)] | None = Field(
+        None, description="Octree level for the stand-in, in [1, 9]; absent = the body's."
+    )
+
+
 class MeshShape(_Strict):
     """Closed triangle mesh from a file, scaled, with its bounding-box centre at the body
     position (and rotated about it)."""
@@ -410,6 +453,10 @@ class MeshShape(_Strict):
         "directory unless absolute."
     )
     scale: Positive = Field(1.0, description="Uniform scale applied to the file's coordinates.")
+    fallback: MeshFallback | None = Field(
+        None, description="Stand-in used (with a warning) when the file does not exist, e.g. "
+        "for scenes that use ../shared/data/meshes/; absent = a missing file is an error."
+    )
 
     @field_validator("path")
     @classmethod
@@ -428,8 +475,9 @@ class MeshShape(_Strict):
         return (Path(base_dir) / Path(self.path).expanduser()).resolve()
 
 
-Shape = Annotated[BoxShape | SphereShape | CylinderShape | MeshShape, Field(discriminator="kind")]
-"""A body's rest shape, chosen by ``kind``: box | sphere | cylinder | mesh."""
+Shape = Annotated[BoxShape | SphereShape | CylinderShape | PiercedCubeShape | MeshShape,
+                  Field(discriminator="kind")]
+"""A body's rest shape, chosen by ``kind``: box | sphere | cylinder | pierced_cube | mesh."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -629,7 +677,7 @@ class Body(_Strict):
 
     name: str = Field(description="Unique name, used by constraints and in outputs.")
     material: str = Field(description="Key of the material in [materials].")
-    shape: Shape = Field(description="Rest shape: box | sphere | cylinder | mesh.")
+    shape: Shape = Field(description="Rest shape: box | sphere | cylinder | pierced_cube | mesh.")
     position: Vec3 = Field((0.0, 0.0, 0.0), description="Position of the shape's origin [m].")
     rotation: Vec3 = Field((0.0, 0.0, 0.0), description="Rotation as XYZ Euler angles [degrees].")
     velocity: Vec3 = Field((0.0, 0.0, 0.0), description="Initial linear velocity [m/s].")
@@ -637,10 +685,10 @@ class Body(_Strict):
         (0.0, 0.0, 0.0),
         description="Initial angular velocity about the body's centre of mass [rad/s].",
     )
-    resolution: Annotated[int, _Range(lo=1, hi=9)] = Field(
+    resolution: Annotated[float, _Range(lo=1, hi=9)] = Field(
         5,
         description="Octree level of the volume sampling, in [1, 9] (about 2^level nodes "
-        "across the bounding box).",
+        "across the bounding box; fractional levels such as 5.5 give sizes in between).",
     )
     surfels: Annotated[int, _Range(lo=100, hi=5_000_000)] = Field(
         20000, description="Target number of boundary surfels, in [100, 5000000]."
@@ -919,6 +967,10 @@ def _names(names: list[str]) -> str:
     return ", ".join(names) if names else "(none)"
 
 
+PREVIEW_MIN_SURFELS = 2000
+"""A preview keeps at least this many surfels per body (or all it had, if fewer)."""
+
+
 class Scene(_Strict):
     """A whole scene file: simulation settings, materials, bodies and what acts on them.
 
@@ -1034,6 +1086,37 @@ class Scene(_Strict):
         """The material a body is made of."""
         return self.materials[body.material]
 
+    def preview(self, levels: int = 1) -> "Scene":
+        """The same scene sampled coarser, for a quick look (``phyxel run --preview``).
+
+        Each body's octree level drops by ``levels`` (not below 2), so there are about
+        8^levels times fewer nodes, and its surfel count by 4^levels (surface samples go with
+        area over spacing squared), not below :data:`PREVIEW_MIN_SURFELS`. Materials, forces,
+        control and timing are unchanged; the run directory gets a ``-preview`` suffix.
+        """
+        if levels < 1:
+            raise ValueError(f"preview levels must be at least 1, got {levels}")
+        def coarser(level: float) -> float:
+            return max(2.0, level - levels)
+
+        bodies = []
+        for body in self.bodies:
+            update: dict[str, Any] = {
+                "resolution": coarser(body.resolution),
+                "surfels": max(min(body.surfels, PREVIEW_MIN_SURFELS), body.surfels // 4**levels),
+            }
+            fallback = getattr(body.shape, "fallback", None)
+            if fallback is not None and fallback.resolution is not None:
+                update["shape"] = body.shape.model_copy(update={"fallback": fallback.model_copy(
+                    update={"resolution": coarser(fallback.resolution)})})
+            bodies.append(body.model_copy(update=update))
+        directory = self.output.resolved_directory(self._base_dir, self.name)
+        output = self.output.model_copy(
+            update={"directory": str(directory.with_name(directory.name + "-preview"))})
+        coarse = self.model_copy(update={"bodies": bodies, "output": output})
+        coarse._base_dir = self._base_dir
+        return coarse
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready data for the run manifest, loadable again by :meth:`from_dict`.
 
@@ -1061,8 +1144,8 @@ def _reference_problems(scene: "Scene") -> list[tuple[tuple[str | int, ...], str
                 f"{_did_you_mean(body.material, materials)}"
             )
             problems.append((("bodies", index, "material"), unknown))
-        files = [(("shape", "path"), body.shape, "mesh")] if isinstance(body.shape, MeshShape) \
-            else []
+        files = [(("shape", "path"), body.shape, "mesh")] \
+            if isinstance(body.shape, MeshShape) and body.shape.fallback is None else []
         if isinstance(body.threshold_texture, VoxelTexture):
             files.append((("threshold_texture", "path"), body.threshold_texture, "voxel"))
         files += [(("prescoring", k, "path"), s, "mesh") for k, s in enumerate(body.prescoring)

@@ -314,7 +314,8 @@ def make_shape(spec) -> Shape:
     """Build the shape a scene describes.
 
     ``spec`` is duck-typed: ``spec.kind`` is "box" (``size``), "sphere" (``radius``),
-    "cylinder" (``radius``, ``height``) or "mesh" (``path``, ``scale``; ``path`` absolute).
+    "cylinder" (``radius``, ``height``), "pierced_cube" (``size``, ``cavity``, ``tunnel``) or
+    "mesh" (``path``, ``scale``; ``path`` absolute).
     """
     kind = getattr(spec, "kind", None)
     if kind == "box":
@@ -323,11 +324,16 @@ def make_shape(spec) -> Shape:
         return SphereShape(spec.radius)
     if kind == "cylinder":
         return CylinderShape(spec.radius, spec.height)
+    if kind == "pierced_cube":
+        from phyxel.geometry.procedural import pierced_cube
+
+        return pierced_cube(spec.size, spec.cavity, spec.tunnel)
     if kind == "mesh":
         from phyxel.geometry.mesh import MeshShape
 
         scale = getattr(spec, "scale", 1.0)
         return MeshShape.from_file(spec.path, scale=1.0 if scale is None else scale)
     raise GeometryError(
-        f"unknown shape kind {kind!r}; allowed: 'box', 'sphere', 'cylinder', 'mesh'"
+        f"unknown shape kind {kind!r}; allowed: 'box', 'sphere', 'cylinder', 'pierced_cube', "
+        "'mesh'"
     )

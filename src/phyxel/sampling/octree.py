@@ -128,11 +128,12 @@ def sample_volume(
     """Sample the volume of ``shape`` with simulation nodes (Pauly et al. 2005, §4).
 
     shape : the solid, in its body frame
-    level : finest octree level L; the finest cell is cube / 2^L
+    level : finest octree level L; the finest cell is cube / 2^L. A fractional L refines to
+        ⌈L⌉ levels in a cube enlarged by 2^(⌈L⌉ - L), so the finest cell is still cube / 2^L
     rng : the only source of randomness (sub-sample jitter); same seed, same nodes
     repulsion_iterations : rounds of point repulsion
     """
-    level = int(level)
+    level = float(level)
     if not 0 <= level <= _MAX_LEVEL:
         raise ValueError(f"octree level must be in 0..{_MAX_LEVEL}, got {level}")
     leaves = build_octree(shape, level)
@@ -168,11 +169,17 @@ def _children(ijk: np.ndarray) -> np.ndarray:
     return (2 * ijk[:, None, :] + _CHILD[None]).reshape(-1, 3)
 
 
-def build_octree(shape: Shape, level: int) -> _Leaves:
-    """Leaves of the 2:1-balanced octree refined where cells meet the surface of ``shape``."""
+def build_octree(shape: Shape, level: float) -> _Leaves:
+    """Leaves of the 2:1-balanced octree refined where cells meet the surface of ``shape``.
+
+    The finest cells have edge ``cube / 2^level``; a fractional ``level`` refines to
+    ⌈level⌉ levels in a root cube enlarged by 2^(⌈level⌉ - level).
+    """
     bounds = np.asarray(shape.bounds, dtype=np.float64)
     extent = float(np.max(bounds[1] - bounds[0]))
-    side = extent * (1.0 + 2.0 ** -(level + 1))
+    depth = int(np.ceil(level - 1e-9))
+    side = extent * (1.0 + 2.0 ** -(level + 1)) * 2.0 ** (depth - level)
+    level = depth
     origin = 0.5 * (bounds[0] + bounds[1]) - 0.5 * side
     # refinement: split every cell that meets the surface
     keys = [np.zeros(1, np.int64)]

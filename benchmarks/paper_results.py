@@ -1,0 +1,157 @@
+"""The paper's results table (Pauly et al. 2005, Figs. 1, 10, 11, 12) beside phyxel's.
+
+Runs each scene in ``scenes/paper/`` without rendering, into ``runs/<scene>/`` (render it
+afterwards with ``phyxel render``), and prints initial/final nodes and surfels, crack fronts
+created, merges and seconds per frame (median over frames), each beside the paper's figure,
+with the speed-up and the issue's target of 20x the paper's speed.
+
+    python benchmarks/paper_results.py [--preview] [--frames N] [--markdown] [scenes ...]
+
+Results are also written to ``runs/paper_results[-preview].json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from phyxel import Simulation, load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_SPEEDUP = 20.0
+
+
+@dataclass(frozen=True)
+class Paper:
+    """One line of the paper's figure captions."""
+
+    figure: str
+    nodes: tuple[float, float]
+    surfels: tuple[float, float]
+    seconds_per_frame: float
+
+
+PAPER = {
+    "fig01_sculpture": Paper("Fig. 1", (4.3e3, 6.5e3), (249e3, 310e3), 22.0),
+    "fig10_bubble_gum": Paper("Fig. 10", (2.2e3, 3.3e3), (134e3, 144e3), 2.4),
+    "fig11_twisted_bar": Paper("Fig. 11", (2e3, 3e3), (29e3, 45e3), 10.0),
+    "fig12_controlled": Paper("Fig. 12", (4.6e3, 5.8e3), (49e3, 72e3), 6.0),
+}
+
+
+@dataclass
+class Result:
+    scene: str
+    frames: int
+    nodes: tuple[int, int]
+    surfels: tuple[int, int]
+    fronts_created: int
+    merges: int
+    fragments: int
+    seconds_per_frame: float
+    status: str
+
+
+def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress) -> Result:
+    scene = load_scene(path)
+    if preview:
+        scene = scene.preview()
+    sim = Simulation(scene)
+    frames = frames or sim.model.frames
+    records: list[dict] = []
+    task = progress.add_task(path.stem, total=frames, name=path.stem)
+
+    def report(record):
+        records.append(record)
+        progress.update(task, completed=record["frame"])
+
+    status = "ok"
+    try:
+        sim.run(out_dir=scene.output_directory(), frames=frames, progress=report,
+                command=f"benchmarks/paper_results.py {path}")
+    except Exception as error:  # noqa: BLE001 — a blow-up is a result to report, not a crash
+        status = f"stopped at frame {len(records)}: {error}"[:120]
+    first, last = records[0], records[-1]
+    walls = [r["wall_seconds"] for r in records[1:]]
+    return Result(
+        scene=path.stem, frames=len(records) - 1,
+        nodes=(first["nodes"], last["nodes"]), surfels=(first["surfels"], last["surfels"]),
+        fronts_created=last["cracks_initiated"], merges=last["cracks_merges"],
+        fragments=last["fragments"],
+        seconds_per_frame=statistics.median(walls) if walls else float("nan"), status=status,
+    )
+
+
+def _k(value: float) -> str:
+    return f"{value / 1e3:.1f}k" if value >= 1e3 else f"{value:.0f}"
+
+
+def _pair(values) -> str:
+    return f"{_k(values[0])} / {_k(values[1])}"
+
+
+def rows(result: Result) -> list[str]:
+    paper = PAPER.get(result.scene)
+    speedup = paper.seconds_per_frame / result.seconds_per_frame if paper else float("nan")
+    target = paper.seconds_per_frame / TARGET_SPEEDUP if paper else float("nan")
+    return [
+        result.scene + (f" ({paper.figure})" if paper else ""),
+        _pair(result.nodes) + (f"  [{_pair(paper.nodes)}]" if paper else ""),
+        _pair(result.surfels) + (f"  [{_pair(paper.surfels)}]" if paper else ""),
+        str(result.fronts_created), str(result.merges), str(result.fragments),
+        f"{result.seconds_per_frame:.2f}" + (f"  [{paper.seconds_per_frame:g}]" if paper else ""),
+        f"{speedup:.1f}x (target ≤ {target:.2g} s)" if paper else "-",
+        result.status,
+    ]
+
+
+COLUMNS = ("scene", "nodes start / end [paper]", "surfels start / end [paper]",
+           "fronts created", "merges", "fragments", "s/frame [paper]", "speed-up vs paper",
+           "status")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenes", nargs="*", type=Path, help="default: scenes/paper/*.toml")
+    parser.add_argument("--frames", type=int, help="frames per scene (default: the scene's)")
+    parser.add_argument("--preview", action="store_true", help="reduced resolution")
+    parser.add_argument("--markdown", action="store_true", help="also print a markdown table")
+    args = parser.parse_args()
+    scenes = args.scenes or sorted((ROOT / "scenes" / "paper").glob("*.toml"))
+    console = Console()
+    columns = (TextColumn("{task.fields[name]}"), BarColumn(),
+               TextColumn("frame {task.completed}/{task.total}"), TimeRemainingColumn())
+    results = []
+    with Progress(*columns, console=console) as progress:
+        for path in scenes:
+            results.append(run_scene(path, args.frames, args.preview, progress))
+    threads = os.environ.get("PHYXEL_THREADS", "all")
+    mode = "preview, " if args.preview else ""
+    table = Table(title=f"the paper's results beside phyxel's ({mode}threads: {threads}; "
+                        "paper values in brackets)")
+    for column in COLUMNS:
+        table.add_column(column, justify="right")
+    for result in results:
+        table.add_row(*rows(result))
+    console.print(table)
+    if args.markdown:
+        print("| " + " | ".join(COLUMNS) + " |")
+        print("|" + "---|" * len(COLUMNS))
+        for result in results:
+            print("| " + " | ".join(rows(result)) + " |")
+    out = ROOT / "runs" / f"paper_results{'-preview' if args.preview else ''}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps([asdict(r) for r in results], indent=1))
+    console.print(f"results written to {out}")
+
+
+if __name__ == "__main__":
+    main()
