@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench paper clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,9 @@ bench: $(STAMP)
 	$(PY) benchmarks/step_throughput.py
 	$(PY) benchmarks/scene_frames.py
 	$(PY) benchmarks/render_throughput.py
+
+paper: $(STAMP)
+	$(PY) benchmarks/paper_results.py --markdown
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -303,3 +303,21 @@ def test_single_node_rigid_fragment_flies_on_a_parabola():
     np.testing.assert_allclose(v[0], v0 + g * t, atol=1e-12)
     np.testing.assert_allclose(u[0], v0 * t + 0.5 * g * t * t, atol=1e-12)
     assert (v[1] == 0).all() and (u[1] == 0).all()
+
+
+def test_crack_plane_takes_a_slot_from_three_boundary_planes():
+    """A node with three shallow boundary planes next to a crack still gets the crack's
+    plane (replacing the deepest): the crack is the surface between its part and the piece
+    just cut off, and without it the node reads as reaching a spacing into that piece."""
+    from phyxel.contact import _kernels
+
+    X = np.zeros((1, 3))
+    normal = np.zeros((1, _kernels.PLANES, 3))
+    normal[0, :3] = np.eye(3)  # three boundary faces (a corner) ...
+    depth = np.array([[0.0, 0.002, 0.004]])  # ... all shallower than the crack
+    crack = np.array([[[-1.0, -1.0, -0.006], [1.0, -1.0, -0.006], [0.0, 1.0, -0.006]]])
+    _kernels.add_crack_planes(X, np.array([0]), np.array([0, 1]), np.array([0]), crack,
+                              np.array([0.02]), normal, depth)
+    np.testing.assert_allclose(normal[0, 2], [0.0, 0.0, -1.0])
+    assert depth[0, 2] == pytest.approx(0.006)
+    np.testing.assert_array_equal(normal[0, :2], np.eye(3)[:2])

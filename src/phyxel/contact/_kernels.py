@@ -185,7 +185,10 @@ def add_crack_planes(X, nodes, cand_offsets, cand, triangles, spacing, out_norma
     on its candidate crack triangles (normal (q − X_i)/|q − X_i|, depth |q − X_i|): the
     fracture face of its part even where no fracture surfel was sampled (a prescribed cut).
     A plane of the same direction as a kept one (cosine > PLANE_COSINE) replaces it if
-    shallower; otherwise it takes a free slot or the deepest one's, if shallower."""
+    shallower; otherwise it takes a free slot or the deepest one's. The crack plane always
+    gets a slot: it is the surface between this part and the fragment just cut from it, and
+    without it a node next to a crack reads as reaching a whole spacing into its former
+    neighbour (a freshly cut one-node fragment was shot off at ~100 m/s that way)."""
     for s in range(nodes.shape[0]):
         i = nodes[s]
         best = np.inf
@@ -219,8 +222,6 @@ def add_crack_planes(X, nodes, cand_offsets, cand, triangles, spacing, out_norma
         if slot == -2:
             continue
         if slot < 0:
-            if best >= out_depth[i, deepest]:
-                continue
             slot = deepest
         out_depth[i, slot] = best
         out_normal[i, slot, 0], out_normal[i, slot, 1], out_normal[i, slot, 2] = n0, n1, n2
