@@ -7,7 +7,7 @@ import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import closest_point_triangle
-from phyxel.mls._kernels import segment_triangle
+from phyxel.mls._kernels import segment_triangle, weight
 
 
 @njit_parallel
@@ -165,3 +165,42 @@ def smooth_rows(values, closed, passes):
                 current = values[i, c]
                 values[i, c] = 0.25 * previous[c] + 0.5 * current + 0.25 * after
                 previous[c] = current
+
+
+@njit(inline="always")
+def _add_stress(point, j, X, h, stress, acc):
+    """acc += ω(|point − X_j|/h_j) S_j; returns the weight."""
+    d = np.sqrt((point[0] - X[j, 0]) ** 2 + (point[1] - X[j, 1]) ** 2
+                + (point[2] - X[j, 2]) ** 2)
+    if d >= h[j]:
+        return 0.0
+    w = weight(d / h[j])
+    for c in range(6):
+        acc[c] += w * stress[j, c]
+    return w
+
+
+@njit_parallel
+def sample_stress(points, nearest, offsets, indices, transparency_weight, X, h, stress,
+                  out, out_anchor):
+    """Stress at points p: Σ_j ω(|p − X_j|/h_j) S_j / Σ_j ω(…) over j = a and the nodes
+    the anchor a = nearest[p] still couples to (ω'_aj > 0), in increasing j (the rows of
+    ``indices`` are sorted); out (m, 6), out_anchor[p] = a (−1 where no weight is left)."""
+    for p in prange(points.shape[0]):
+        a = nearest[p]
+        total = 0.0
+        acc = np.zeros(6)
+        own = False  # a itself is added at its place in the increasing order
+        for k in range(offsets[a], offsets[a + 1]):
+            j = indices[k]
+            if not own and j > a:
+                total += _add_stress(points[p], a, X, h, stress, acc)
+                own = True
+            if transparency_weight[k] > 0.0:
+                total += _add_stress(points[p], j, X, h, stress, acc)
+        if not own:
+            total += _add_stress(points[p], a, X, h, stress, acc)
+        if total > 0.0:
+            out_anchor[p] = a
+            for c in range(6):
+                out[p, c] = acc[c] / total

@@ -31,6 +31,7 @@ from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.fracture.surfels import emit_surfels, visibility_points
 from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
+from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.transparency import cut_embedding, cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
 
@@ -357,7 +358,7 @@ def _adapt(world, work: _StepWork) -> None:
     # swept triangle has its node within `radius` of a centre
     embedded = world.embedding
     seen = np.zeros(surfels.count, bool)
-    seen[embedded.source()[near[embedded.indices]]] = True
+    mls_kernels.rows_with_any(embedded.offsets, embedded.indices, near, seen)
     rows = np.flatnonzero(seen)
     cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)

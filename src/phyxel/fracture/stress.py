@@ -10,10 +10,8 @@ graph.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from phyxel.mls.transparency import visible_from_anchor
-from phyxel.mls.weights import weight
+from phyxel.fracture import _kernels
 
 __all__ = ["sample_stress"]
 
@@ -23,22 +21,19 @@ def sample_stress(tree, nbr, rest_position: np.ndarray, support_radius: np.ndarr
     """(m, 6) stress [Pa] at rest points: the mean over the nodes whose support covers them
     and that they see, weighted by ω(|p − X_j|/h_j), and the (m,) nearest node (−1 where
     no node covers the point). tree : cKDTree over ``rest_position``; nbr : the node
-    neighbourhood (its transparency weights say who sees whom)."""
-    points = np.asarray(points, float).reshape(-1, 3)
+    neighbourhood (its transparency weights say who sees whom).
+
+    A point sees its nearest node (its anchor) and the nodes the anchor still couples to,
+    so the candidates are the anchor's row of the neighbourhood: one kernel, no search."""
+    points = np.ascontiguousarray(points, float).reshape(-1, 3)
     m = len(points)
-    _, anchor = tree.query(points)
-    pairs = cKDTree(points).sparse_distance_matrix(tree, float(support_radius.max()),
-                                                   output_type="ndarray")
-    pairs = pairs[np.lexsort((pairs["j"], pairs["i"]))]
-    local, nodes = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
-    counts = np.bincount(local, minlength=m).astype(np.int64)
-    offsets = np.zeros(m + 1, np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    base = weight(pairs["v"] / support_radius[nodes])
-    base *= visible_from_anchor(nbr, offsets, nodes, anchor)
-    total = np.bincount(local, weights=base, minlength=m)
     out = np.zeros((m, 6))
-    for c in range(6):
-        out[:, c] = np.bincount(local, weights=base * stress[nodes, c], minlength=m)
-    out /= np.where(total > 0, total, 1.0)[:, None]
-    return out, np.where(total > 0, anchor, -1)
+    anchor = np.full(m, -1, np.int64)
+    if m == 0 or len(rest_position) == 0:
+        return out, anchor
+    _, nearest = tree.query(points)
+    nearest = np.asarray(nearest, np.int64)
+    _kernels.sample_stress(points, nearest, nbr.offsets, nbr.indices, nbr.transparency_weight,
+                           rest_position, support_radius, np.ascontiguousarray(stress, float),
+                           out, anchor)
+    return out, anchor

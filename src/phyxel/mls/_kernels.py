@@ -384,7 +384,8 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
                          kappa, weight_inout, cut_crack, cut_point):
     """The partly cut pairs ``pairs`` after their cracks' fronts moved: d_s is measured again
     from the recorded crossing x_s; weights only decrease; a pair whose crack has no front
-    left is cut fully (cut_crack = −1)."""
+    left is cut fully (cut_crack = −1). source (q,) and h_pair (q,) are per listed pair:
+    the row of P it starts from and its support radius."""
     for q in prange(pairs.shape[0]):
         k = pairs[q]
         crack = cut_crack[k]
@@ -396,8 +397,8 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
             cut_point[k], front_segments[front_offsets[crack]:front_offsets[crack + 1]])
         value = 0.0
         if d_s < np.inf:
-            r = _distance(X[j], P[p]) / h_pair[k]
-            value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
+            r = _distance(X[j], P[p]) / h_pair[q]
+            value = weight(r + (2.0 * d_s / (kappa * h_pair[q])) ** 2)
         if value < weight_inout[k]:
             weight_inout[k] = value
         if weight_inout[k] <= 0.0:
@@ -447,3 +448,13 @@ def point_gradients(offsets, indices, w, G, out_F):
             for a in range(3):
                 for b in range(3):
                     out_F[p, a, b] += wk * G[j, a, b]
+
+
+@njit_parallel
+def rows_with_any(offsets, indices, mask, out):
+    """out[p] = True if some pair (p, j) of the CSR has mask[j]."""
+    for p in prange(offsets.shape[0] - 1):
+        for k in range(offsets[p], offsets[p + 1]):
+            if mask[indices[k]]:
+                out[p] = True
+                break

@@ -7,7 +7,7 @@ and its normal is transformed by F⁻ᵀ with F = I + Σ_j w_j G_j.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -29,6 +29,7 @@ class Embedding:
     weight: np.ndarray
     raw: np.ndarray
     _source: np.ndarray | None = None
+    _store: dict | None = field(default=None, repr=False, compare=False)
 
     def source(self) -> np.ndarray:
         """(nnz,) int64 the point of each pair."""
@@ -89,12 +90,35 @@ def deform(embedding: Embedding, points: np.ndarray, normals: np.ndarray,
 
 
 def append_embedding(embedding: Embedding, more: Embedding) -> Embedding:
-    """The embedding of the points of ``embedding`` followed by those of ``more``."""
-    offsets = np.concatenate([embedding.offsets, more.offsets[1:] + embedding.offsets[-1]])
-    source = np.concatenate([embedding.source(), more.source() + len(embedding.offsets) - 1])
-    return Embedding(offsets, np.concatenate([embedding.indices, more.indices]),
-                     np.concatenate([embedding.weight, more.weight]),
-                     np.concatenate([embedding.raw, more.raw]), source)
+    """The embedding of the points of ``embedding`` followed by those of ``more``.
+
+    The arrays grow in buffers of doubling capacity: the result's arrays are views of
+    them, and the next append fills the spare room instead of copying everything (surfels
+    are appended at every fracture step). ``embedding``'s own arrays keep their contents
+    but share them with the result."""
+    m, nnz = len(embedding.offsets) - 1, len(embedding.indices)
+    dm, dnnz = len(more.offsets) - 1, len(more.indices)
+    names = ("offsets", "indices", "weight", "raw", "_source")
+    current = {"offsets": embedding.offsets, "indices": embedding.indices,
+               "weight": embedding.weight, "raw": embedding.raw, "_source": embedding.source()}
+    length = {"offsets": m + 1, "indices": nnz, "weight": nnz, "raw": nnz, "_source": nnz}
+    grow = {"offsets": dm, "indices": dnnz, "weight": dnnz, "raw": dnnz, "_source": dnnz}
+    store = embedding._store
+    if store is None or any(current[k].base is not store[k] or
+                            len(store[k]) < length[k] + grow[k] for k in names):
+        store = {}
+        for k in names:
+            buffer = np.empty(max(2 * (length[k] + grow[k]), 16), current[k].dtype)
+            buffer[: length[k]] = current[k]
+            store[k] = buffer
+    view = {k: store[k][: length[k] + grow[k]] for k in names}
+    view["offsets"][m + 1:] = more.offsets[1:] + embedding.offsets[-1]
+    view["indices"][nnz:] = more.indices
+    view["weight"][nnz:] = more.weight
+    view["raw"][nnz:] = more.raw
+    view["_source"][nnz:] = more.source() + m
+    return Embedding(view["offsets"], view["indices"], view["weight"], view["raw"],
+                     view["_source"], store)
 
 
 def point_gradient(embedding: Embedding, gradient: np.ndarray) -> np.ndarray:

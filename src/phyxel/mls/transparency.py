@@ -9,7 +9,7 @@ given surfaces are tested, and only the nodes whose weights changed get new shap
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,18 +31,31 @@ class PairCuts:
     """Per pair of a CSR (node pairs or surfel embeddings): the crack that cuts it partly
     (−1: uncut or cut fully) and the crossing point x_s, so that when the fronts move only
     d_s is measured again, without new segment tests (Pauly et al. 2005, §3.2: "only a small
-    fraction of the weights need to be updated in every time step")."""
+    fraction of the weights need to be updated in every time step").
+
+    ``extend`` grows the arrays in place with doubling capacity (``crack`` and ``point``
+    are views of larger buffers), so appending surfels does not copy them every step."""
 
     crack: np.ndarray
     point: np.ndarray
+    _store: tuple | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def empty(cls, count: int) -> PairCuts:
         return cls(np.full(count, -1, np.int32), np.zeros((count, 3)))
 
     def extend(self, count: int) -> None:
-        self.crack = np.concatenate([self.crack, np.full(count, -1, np.int32)])
-        self.point = np.concatenate([self.point, np.zeros((count, 3))])
+        n = len(self.crack)
+        store = self._store
+        if store is None or self.crack.base is not store[0] or self.point.base is not store[1] \
+                or len(store[0]) < n + count:
+            capacity = max(2 * (n + count), 16)
+            crack, point = np.empty(capacity, np.int32), np.empty((capacity, 3))
+            crack[:n], point[:n] = self.crack, self.point
+            store = self._store = (crack, point)
+        self.crack, self.point = store[0][: n + count], store[1][: n + count]
+        self.crack[n:] = -1
+        self.point[n:] = 0.0
 
     def partial(self) -> np.ndarray:
         return np.flatnonzero(self.crack >= 0)
@@ -99,16 +112,15 @@ def transparent_weights(cracks: CrackSet, offsets, indices, P, X, h_pair, reach,
     return out
 
 
-def _refresh_partial(cuts: PairCuts, cracks: CrackSet, source: np.ndarray, indices, P, X,
-                     h_pair, weights: np.ndarray) -> np.ndarray:
-    """Re-weight the partly cut pairs after the fronts moved; returns the pairs that changed."""
-    pairs = cuts.partial()
+def _refresh_partial(cuts: PairCuts, cracks: CrackSet, pairs: np.ndarray, source: np.ndarray,
+                     indices, P, X, h: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Re-weight the partly cut pairs ``pairs`` (source[q] the row of P of pair q, h (q,) its
+    support radius) after the fronts moved; returns the pairs that changed."""
     if len(pairs) == 0:
         return pairs
     before = weights[pairs].copy()
-    _kernels.refresh_partial_cuts(pairs, source[pairs], indices, P, X, h_pair,
-                                  cracks.front_segments, cracks.front_offsets, KAPPA, weights,
-                                  cuts.crack, cuts.point)
+    _kernels.refresh_partial_cuts(pairs, source, indices, P, X, h, cracks.front_segments,
+                                  cracks.front_offsets, KAPPA, weights, cuts.crack, cuts.point)
     return pairs[weights[pairs] != before]
 
 
@@ -124,14 +136,15 @@ def cut_neighborhood(nbr: Neighborhood, rest_position: np.ndarray, support_radiu
     if n == 0 or (len(cracks) == 0 and cuts is None):
         return np.zeros(n, bool)
     before = nbr.transparency_weight.copy()
-    h_pair = support_radius[nbr.sources()]
+    sources = nbr.sources()
     if cuts is not None:
-        _refresh_partial(cuts, cracks, nbr.sources(), nbr.indices, rest_position,
-                         rest_position, h_pair, nbr.transparency_weight)
-    cut_pairs(cracks, nbr.offsets, nbr.indices, rest_position, rest_position, h_pair,
-              support_radius, nbr.transparency_weight, cuts, near)
+        pairs = cuts.partial()
+        _refresh_partial(cuts, cracks, pairs, sources[pairs], nbr.indices, rest_position,
+                         rest_position, support_radius[sources[pairs]], nbr.transparency_weight)
+    cut_pairs(cracks, nbr.offsets, nbr.indices, rest_position, rest_position,
+              support_radius[sources], support_radius, nbr.transparency_weight, cuts, near)
     changed = np.zeros(n, bool)
-    changed[nbr.sources()[nbr.transparency_weight != before]] = True
+    changed[sources[nbr.transparency_weight != before]] = True
     if changed.any():
         nbr.refresh(rest_position, changed)
     return changed
@@ -148,23 +161,58 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
     (m, 3) array over all surfels, or a function of surfel indices giving theirs (fracture
     surfels look from just off their own face). Returns the surfels whose weights changed."""
     cracks = surfaces if isinstance(surfaces, CrackSet) else CrackSet(surfaces)
-    m = len(embedding.offsets) - 1
+    offsets, indices, raw = embedding.offsets, embedding.indices, embedding.raw
+    m = len(offsets) - 1
     rows = np.arange(m) if only is None else np.asarray(only, np.int64)
-    source = embedding.source()
-    partial = cuts.partial() if cuts is not None else np.zeros(0, np.int64)
-    listed = np.union1d(rows, source[partial]) if len(partial) else rows
-    P = np.zeros((m, 3))
-    P[listed] = points(listed) if callable(points) else np.asarray(points, float)[listed]
-    raw = embedding.raw
-    before = raw.copy()
-    h_pair = support_radius[embedding.indices]
-    if cuts is not None:
-        _refresh_partial(cuts, cracks, source, embedding.indices, P, rest_position, h_pair, raw)
-    mask = np.zeros(m, bool)
-    mask[rows] = True
-    cut_pairs(cracks, embedding.offsets, embedding.indices, P, rest_position, h_pair,
-              np.full(m, float(support_radius.max())), raw, cuts, mask)
-    touched = np.unique(source[raw != before])
+
+    def visible_from(r):
+        return points(r) if callable(points) else np.asarray(points, float)[r]
+
+    touched = [np.zeros(0, np.int64)]
+    if cuts is not None:  # the partly cut pairs follow the fronts
+        pairs = cuts.partial()
+        if len(pairs):
+            owners, local = np.unique(embedding.source()[pairs], return_inverse=True)
+            moved = _refresh_partial(cuts, cracks, pairs, local.astype(np.int64), indices,
+                                     visible_from(owners), rest_position,
+                                     support_radius[indices[pairs]], raw)
+            touched.append(embedding.source()[moved])
+    if len(rows) and len(cracks):
+        # this step's triangles against the pairs of the surfels near one only (a sub-CSR)
+        probe = np.ascontiguousarray(visible_from(rows), float).reshape(-1, 3)
+        reach = np.full(len(rows), float(support_radius.max()))
+        cand_offsets, cand, has = cracks.candidates(probe, reach)
+        if has.any():
+            keep = np.flatnonzero(has)
+            rows, probe = rows[keep], probe[keep]
+            cand_counts = cand_offsets[keep + 1] - cand_offsets[keep]
+            cand = cand[np.repeat(cand_offsets[keep] - np.cumsum(cand_counts) + cand_counts,
+                                  cand_counts) + np.arange(cand_counts.sum())]
+            cand_offsets = np.zeros(len(rows) + 1, np.int64)
+            np.cumsum(cand_counts, out=cand_offsets[1:])
+            counts = offsets[rows + 1] - offsets[rows]
+            sub_offsets = np.zeros(len(rows) + 1, np.int64)
+            np.cumsum(counts, out=sub_offsets[1:])
+            pair = np.repeat(offsets[rows] - sub_offsets[:-1], counts) + np.arange(sub_offsets[-1])
+            sub_indices = indices[pair]
+            sub_raw = raw[pair]
+            sub_cuts = PairCuts.empty(len(pair)) if cuts is None else \
+                PairCuts(cuts.crack[pair], cuts.point[pair])
+            _kernels.transparency_weights(sub_offsets, sub_indices, probe, rest_position,
+                                          support_radius[sub_indices], cand_offsets, cand,
+                                          cracks.triangles, cracks.crack, cracks.front_segments,
+                                          cracks.front_offsets, KAPPA,
+                                          np.ones(len(rows), bool), sub_raw, sub_cuts.crack,
+                                          sub_cuts.point)
+            lowered = np.flatnonzero(sub_raw != raw[pair])
+            changed = pair[lowered]
+            raw[changed] = sub_raw[lowered]
+            if cuts is not None:
+                cuts.crack[pair] = sub_cuts.crack
+                moved = np.flatnonzero((sub_cuts.point != cuts.point[pair]).any(axis=1))
+                cuts.point[pair[moved]] = sub_cuts.point[moved]
+            touched.append(rows[np.repeat(np.arange(len(rows)), counts)[lowered]])
+    touched = np.unique(np.concatenate(touched))
     normalise(embedding, touched)
     return touched
 
