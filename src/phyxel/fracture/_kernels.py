@@ -204,3 +204,107 @@ def sample_stress(points, nearest, offsets, indices, transparency_weight, X, h, 
             out_anchor[p] = a
             for c in range(6):
                 out[p, c] = acc[c] / total
+
+
+@njit(inline="always")
+def _norm3(x, y, z):
+    return np.sqrt(x * x + y * y + z * z)
+
+
+@njit
+def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshold, spacing,
+                     smoothing, speed, history, dt, cap, out_old, out_active):
+    """One propagation step of every front f, the rows offsets[f]:offsets[f+1] of the flat
+    arrays (``propagation.propagate_all`` documents the rule): nodes, direction and travel
+    (k, 3), (k, 3), (k,) are updated in place, out_old gets the old positions and
+    out_active whether a node's smoothed λ reached its threshold. lam, v : the principal
+    stress and direction per node; spacing : local node spacing; per front: closed,
+    smoothing length, speed factor α, history γ; cap : the step cap in node spacings."""
+    for f in range(offsets.shape[0] - 1):
+        a, b = offsets[f], offsets[f + 1]
+        k = b - a
+        for i in range(a, b):
+            for c in range(3):
+                out_old[i, c] = nodes[i, c]
+        if k < 2:
+            for i in range(a, b):
+                out_active[i] = False
+            continue
+        gap = 0.0
+        for i in range(a, b - 1):
+            gap += _norm3(nodes[i + 1, 0] - nodes[i, 0], nodes[i + 1, 1] - nodes[i, 1],
+                          nodes[i + 1, 2] - nodes[i, 2])
+        gap /= k - 1
+        passes = int(np.ceil(2.0 * (smoothing[f] / max(gap, 1e-300)) ** 2))
+        passes = min(passes, 4 * k)
+        centre = np.zeros(3)
+        for i in range(a, b):
+            for c in range(3):
+                centre[c] += nodes[i, c]
+        for c in range(3):
+            centre[c] /= k
+        unit = np.empty((k, 3))
+        smooth_lam = np.empty((k, 1))
+        for i in range(a, b):
+            # the tangent (c_{i+1} − c_{i−1}), clamped at open ends
+            nxt = i + 1 if i + 1 < b else (a if closed[f] else i)
+            prv = i - 1 if i > a else (b - 1 if closed[f] else i)
+            tx = nodes[nxt, 0] - nodes[prv, 0]
+            ty = nodes[nxt, 1] - nodes[prv, 1]
+            tz = nodes[nxt, 2] - nodes[prv, 2]
+            tn = _norm3(tx, ty, tz)
+            if tn > 0.0:
+                tx, ty, tz = tx / tn, ty / tn, tz / tn
+            else:
+                tx, ty, tz = 0.0, 0.0, 0.0
+            dx = v[i, 1] * tz - v[i, 2] * ty
+            dy = v[i, 2] * tx - v[i, 0] * tz
+            dz = v[i, 0] * ty - v[i, 1] * tx
+            if _norm3(direction[i, 0], direction[i, 1], direction[i, 2]) > 0.0:
+                ax, ay, az = direction[i, 0], direction[i, 1], direction[i, 2]
+            else:  # a new loop grows outwards
+                ax, ay, az = nodes[i, 0] - centre[0], nodes[i, 1] - centre[1], \
+                    nodes[i, 2] - centre[2]
+            if dx * ax + dy * ay + dz * az < 0.0:
+                dx, dy, dz = -dx, -dy, -dz
+            unit[i - a, 0], unit[i - a, 1], unit[i - a, 2] = dx, dy, dz
+            smooth_lam[i - a, 0] = lam[i]
+        smooth_rows(smooth_lam, closed[f], passes)
+        smooth_rows(unit, closed[f], passes)
+        any_active = False
+        for i in range(a, b):
+            out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
+            any_active = any_active or out_active[i]
+        if not any_active:
+            continue
+        for i in range(a, b):
+            q = i - a
+            un = _norm3(unit[q, 0], unit[q, 1], unit[q, 2])
+            ux, uy, uz = 0.0, 0.0, 0.0
+            if un > 0.0:
+                ux, uy, uz = unit[q, 0] / un, unit[q, 1] / un, unit[q, 2] / un
+            pn = _norm3(direction[i, 0], direction[i, 1], direction[i, 2])
+            if pn > 0.0:  # the history blend of the directions (blend_directions)
+                ux = history[f] * (direction[i, 0] / pn) + (1.0 - history[f]) * ux
+                uy = history[f] * (direction[i, 1] / pn) + (1.0 - history[f]) * uy
+                uz = history[f] * (direction[i, 2] / pn) + (1.0 - history[f]) * uz
+                mn = _norm3(ux, uy, uz)
+                if mn > 0.0:
+                    ux, uy, uz = ux / mn, uy / mn, uz / mn
+                else:
+                    ux, uy, uz = 0.0, 0.0, 0.0
+            rate = speed[f] * max(smooth_lam[q, 0], 0.0)
+            dx, dy, dz = ux * rate, uy * rate, uz * rate
+            sx, sy, sz = dx * dt, dy * dt, dz * dt
+            length = _norm3(sx, sy, sz)
+            scale = min(1.0, cap * spacing[i] / max(length, 1e-300))
+            sx, sy, sz = sx * scale, sy * scale, sz * scale
+            if not out_active[i]:
+                sx, sy, sz = 0.0, 0.0, 0.0
+            moved = _norm3(sx, sy, sz)
+            nodes[i, 0] += sx
+            nodes[i, 1] += sy
+            nodes[i, 2] += sz
+            if out_active[i] and moved > 0.0:
+                direction[i, 0], direction[i, 1], direction[i, 2] = dx, dy, dz
+            travel[i] += moved

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from phyxel.fracture import _kernels
-from phyxel.fracture.front import CrackFront, principal_stress, propagation_vectors
+from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.queries import crack_crossings, project_to_boundary, project_to_crack
 from phyxel.fracture.surface import CrackSet
 
-__all__ = ["STEP_CAP", "Move", "blend_directions", "propagate", "classify"]
+__all__ = ["STEP_CAP", "Move", "blend_directions", "propagate", "propagate_all", "classify"]
 
 STEP_CAP = 0.25
 """Largest front advance per step, as a fraction of the local node spacing (DESIGN.md)."""
@@ -87,38 +87,46 @@ def propagate(front: CrackFront, stress: np.ndarray, threshold: np.ndarray, dt: 
     sampled at the finer surfel spacing: averaging over a node spacing keeps the sampling
     noise of the stress from wrinkling the front.
     """
-    old = front.nodes.copy()
-    if front.count < 2:
-        front.active = np.zeros(front.count, bool)
-        return old
+    return propagate_all([front], stress, threshold, dt, [speed_factor], [history], spacing,
+                         [smoothing])[0]
+
+
+def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.ndarray,
+                  dt: float, speed_factor, history, spacing: np.ndarray,
+                  smoothing) -> list[np.ndarray]:
+    """``propagate`` for several fronts at once, in one kernel over their concatenated
+    nodes (stress, threshold, spacing: per node, in front order; speed_factor, history,
+    smoothing: per front). Returns each front's old positions.
+
+    Per front: λ_i, v_i from the stress; d̂_i = v_i × t_i oriented along the last
+    direction (outwards, from the centroid, for a new loop); λ and d̂ smoothed along the
+    front over ``smoothing`` (passes of (¼, ½, ¼), a Gaussian of variance passes/2 node
+    gaps²); nodes with λ below the threshold arrest; the others move by Δt α λ ū, ū the
+    history blend of d̂ and the last direction (``blend_directions``), capped at
+    STEP_CAP local node spacings."""
+    if not fronts:
+        return []
+    sizes = np.array([f.count for f in fronts], np.int64)
+    offsets = np.zeros(len(fronts) + 1, np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    nodes = np.concatenate([f.nodes for f in fronts])
+    direction = np.concatenate([f.direction for f in fronts]).astype(float)
+    travel = np.concatenate([f.travel for f in fronts]).astype(float)
     lam, v = principal_stress(stress)
-    gaps = np.linalg.norm(np.diff(front.nodes, axis=0), axis=1)
-    passes = int(np.ceil(2.0 * (smoothing / max(float(np.mean(gaps)), 1e-300)) ** 2))
-    passes = min(passes, 4 * front.count)
-    has_history = np.linalg.norm(front.direction, axis=1) > 0
-    radial = front.nodes - front.nodes.mean(axis=0)
-    away = np.where(has_history[:, None], front.direction, radial)
-    unit = propagation_vectors(front.nodes, front.closed, np.ones(front.count), v, away, 1.0,
-                               0.0, np.zeros_like(front.direction))
-    lam = smooth_along(lam, front.closed, passes)
-    unit = smooth_along(unit, front.closed, passes)
-    norm = np.linalg.norm(unit, axis=1, keepdims=True)
-    unit = np.divide(unit, norm, out=np.zeros_like(unit), where=norm > 0)
-    front.active = lam >= threshold
-    if not front.active.any():
-        return old
-    unit = blend_directions(unit, front.direction, history)
-    d = propagation_vectors(front.nodes, front.closed, lam, unit, unit, speed_factor,
-                            0.0, front.direction, tangential=False)
-    step = d * dt
-    length = np.linalg.norm(step, axis=1)
-    step *= np.minimum(1.0, STEP_CAP * spacing / np.maximum(length, 1e-300))[:, None]
-    step[~front.active] = 0.0
-    moved = np.linalg.norm(step, axis=1)
-    front.nodes = front.nodes + step
-    front.direction = np.where((front.active & (moved > 0))[:, None], d, front.direction)
-    front.travel = front.travel + moved
-    return old
+    old = np.empty_like(nodes)
+    active = np.zeros(len(nodes), bool)
+    _kernels.propagate_fronts(offsets, np.array([f.closed for f in fronts], bool), nodes,
+                              direction, travel, lam, np.ascontiguousarray(v),
+                              np.asarray(threshold, float), np.asarray(spacing, float),
+                              np.asarray(smoothing, float), np.asarray(speed_factor, float),
+                              np.asarray(history, float), float(dt), STEP_CAP, old, active)
+    olds = []
+    for f, a, b in zip(fronts, offsets[:-1], offsets[1:], strict=True):
+        olds.append(old[a:b])
+        f.active = active[a:b]
+        if f.count >= 2 and f.active.any():
+            f.nodes, f.direction, f.travel = nodes[a:b], direction[a:b], travel[a:b]
+    return olds
 
 
 def classify(fronts: list[CrackFront], olds: list[np.ndarray], geometry_of, cracks: CrackSet,

@@ -25,7 +25,7 @@ from phyxel.fracture.control import (
 )
 from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
 from phyxel.fracture.initiation import Site, find_sites, new_front
-from phyxel.fracture.propagation import classify, propagate
+from phyxel.fracture.propagation import classify, propagate_all
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
@@ -117,15 +117,15 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     nearest = np.where(nearest >= 0, nearest, closest)
     base = front_thresholds(world, fronts, nearest)
     spacing = nodes.spacing[closest]
-    olds, start = [], 0
+    speeds, histories, smoothing, start = [], [], [], 0
     for f in fronts:
         rows = slice(start, start + f.count)
         start += f.count
         material = int(nodes.material[nearest[rows]][0])
-        olds.append(propagate(f, stress[rows], base[rows], dt,
-                              crack_speed(world, f.crack, material),
-                              crack_history(world, f.crack, material), spacing[rows],
-                              smoothing=float(spacing[rows].mean())))
+        speeds.append(crack_speed(world, f.crack, material))
+        histories.append(crack_history(world, f.crack, material))
+        smoothing.append(float(spacing[rows].mean()))
+    olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
     kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
     moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
     if not moving:
