@@ -336,6 +336,23 @@ def _fill_faces(world, surface: CrackSurface, sheet: int, body: int) -> None:
 
 
 # --- adaptation of the discretisation -------------------------------------------------------
+def _near_nodes(world, centres: list[np.ndarray], swept: CrackSet) -> np.ndarray:
+    """(n,) bool the nodes within a support radius and a triangle's reach of the points
+    ``centres`` (one query point per cell of half a support radius: the changes are dense
+    and local)."""
+    nodes = world.nodes
+    near = np.zeros(nodes.count, bool)
+    centres = [c for c in centres if len(c)]
+    if not centres:
+        return near
+    cell = 0.5 * float(nodes.support_radius.max())
+    points = (np.unique(np.floor(np.concatenate(centres) / cell), axis=0) + 0.5) * cell
+    radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
+    near[cKDTree(points).sparse_distance_matrix(world.rest_tree, radius,
+                                                output_type="ndarray")["j"]] = True
+    return near
+
+
 def _adapt(world, work: _StepWork) -> None:
     """Transparency weights and shape functions of the nodes near this step's changes, the
     embeddings of the surfels near them, new fracture surfels, raised thresholds. Only this
@@ -343,22 +360,18 @@ def _adapt(world, work: _StepWork) -> None:
     fronts through their recorded crossing points (``PairCuts``)."""
     nodes, surfels = world.nodes, world.surfels
     swept = work.swept(world)
-    centres = np.concatenate([t.mean(axis=1) for t in work.triangles] + work.points)
-    # one query point per cell of half a support radius (the changes are dense and local)
-    cell = 0.5 * float(nodes.support_radius.max())
-    centres = (np.unique(np.floor(centres / cell), axis=0) + 0.5) * cell
-    radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-    near = np.zeros(nodes.count, bool)
-    near[cKDTree(centres).sparse_distance_matrix(world.rest_tree, radius,
-                                                 output_type="ndarray")["j"]] = True
+    # the nodes near a change (this step's triangles or the fronts' nodes) take no new
+    # cracks; the pairs to test against the triangles have a node within reach of one
+    near = _near_nodes(world, [t.mean(axis=1) for t in work.triangles] + work.points, swept)
+    tested = _near_nodes(world, [t.mean(axis=1) for t in work.triangles], swept)
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
-                               swept, near, world.pair_cuts)
+                     swept, tested, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
-    # the surfels embedded in a node near the change: every surfel pair that can cross a
-    # swept triangle has its node within `radius` of a centre
+    # the surfels embedded in a node near the triangles: every surfel pair that can cross a
+    # swept triangle has its node within reach of one
     embedded = world.embedding
     seen = np.zeros(surfels.count, bool)
-    mls_kernels.rows_with_any(embedded.offsets, embedded.indices, near, seen)
+    mls_kernels.rows_with_any(embedded.offsets, embedded.indices, tested, seen)
     rows = np.flatnonzero(seen)
     cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)

@@ -196,21 +196,20 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
             pair = np.repeat(offsets[rows] - sub_offsets[:-1], counts) + np.arange(sub_offsets[-1])
             sub_indices = indices[pair]
             sub_raw = raw[pair]
-            sub_cuts = PairCuts.empty(len(pair)) if cuts is None else \
-                PairCuts(cuts.crack[pair], cuts.point[pair])
+            # the kernel writes a pair's crack and crossing only where it lowers the weight
+            sub_crack, sub_point = np.full(len(pair), -1, np.int32), np.zeros((len(pair), 3))
             _kernels.transparency_weights(sub_offsets, sub_indices, probe, rest_position,
                                           support_radius[sub_indices], cand_offsets, cand,
                                           cracks.triangles, cracks.crack, cracks.front_segments,
                                           cracks.front_offsets, KAPPA,
-                                          np.ones(len(rows), bool), sub_raw, sub_cuts.crack,
-                                          sub_cuts.point)
+                                          np.ones(len(rows), bool), sub_raw, sub_crack,
+                                          sub_point)
             lowered = np.flatnonzero(sub_raw != raw[pair])
             changed = pair[lowered]
             raw[changed] = sub_raw[lowered]
             if cuts is not None:
-                cuts.crack[pair] = sub_cuts.crack
-                moved = np.flatnonzero((sub_cuts.point != cuts.point[pair]).any(axis=1))
-                cuts.point[pair[moved]] = sub_cuts.point[moved]
+                cuts.crack[changed] = sub_crack[lowered]
+                cuts.point[changed] = sub_point[lowered]
             touched.append(rows[np.repeat(np.arange(len(rows)), counts)[lowered]])
     touched = np.unique(np.concatenate(touched))
     normalise(embedding, touched)
