@@ -308,3 +308,56 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             if out_active[i] and moved > 0.0:
                 direction[i, 0], direction[i, 1], direction[i, 2] = dx, dy, dz
             travel[i] += moved
+
+
+@njit
+def block_spheres(centres, radius, block, out_centre, out_radius):
+    """Bounding spheres of the blocks of ``block`` consecutive triangle spheres (the
+    triangles a front sweeps in one step are consecutive and close together)."""
+    t = centres.shape[0]
+    for b in range(out_radius.shape[0]):
+        lo, hi = b * block, min(t, (b + 1) * block)
+        for c in range(3):
+            out_centre[b, c] = 0.0
+            for q in range(lo, hi):
+                out_centre[b, c] += centres[q, c]
+            out_centre[b, c] /= hi - lo
+        r = 0.0
+        for q in range(lo, hi):
+            d = np.sqrt((centres[q, 0] - out_centre[b, 0]) ** 2
+                        + (centres[q, 1] - out_centre[b, 1]) ** 2
+                        + (centres[q, 2] - out_centre[b, 2]) ** 2)
+            r = max(r, d + radius[q])
+        out_radius[b] = r
+
+
+@njit_parallel
+def block_candidates(points, reach, centres, radius, block, block_centre, block_radius, fill,
+                     offsets, out):
+    """The triangles of ``grid_candidates`` (bounding sphere within reach[p] of points[p])
+    by a scan over blocks of consecutive triangles, for few triangles: with fill = False
+    counts them into offsets[p + 1], with fill = True writes them to
+    out[offsets[p]:offsets[p + 1]], in increasing order."""
+    t = centres.shape[0]
+    for p in prange(points.shape[0]):
+        found = 0
+        base = offsets[p] if fill else 0
+        for b in range(block_radius.shape[0]):
+            d2 = 0.0
+            for c in range(3):
+                d2 += (points[p, c] - block_centre[b, c]) ** 2
+            limit = reach[p] + block_radius[b]
+            if d2 > limit * limit:
+                continue
+            for q in range(b * block, min(t, (b + 1) * block)):
+                d2 = 0.0
+                for c in range(3):
+                    d2 += (points[p, c] - centres[q, c]) ** 2
+                limit = reach[p] + radius[q]
+                if d2 > limit * limit:
+                    continue
+                if fill:
+                    out[base + found] = q
+                found += 1
+        if not fill:
+            offsets[p + 1] = found

@@ -108,16 +108,17 @@ def sweep_triangles(old: np.ndarray, new: np.ndarray, closed: bool,
     """The surface a front sweeps from ``old`` to ``new`` node positions: two triangles per
     front edge whose nodes moved more than ``tolerance`` [m], (2e, 3, 3) float64 (DESIGN.md
     "A crack owns a swept surface")."""
+    old, new = np.asarray(old, float).reshape(-1, 3), np.asarray(new, float).reshape(-1, 3)
     k = len(old)
-    edges = [(i, (i + 1) % k) for i in range(k if closed else k - 1)]
-    moved = np.linalg.norm(np.asarray(new) - np.asarray(old), axis=1) > tolerance
-    tris = []
-    for a, b in edges:
-        if not (moved[a] or moved[b]):
-            continue
-        tris.append([old[a], old[b], new[b]])
-        tris.append([old[a], new[b], new[a]])
-    return np.asarray(tris, float).reshape(-1, 3, 3)
+    a = np.arange(k if closed else max(k - 1, 0))
+    b = (a + 1) % max(k, 1)
+    moved = np.linalg.norm(new - old, axis=1) > tolerance
+    keep = moved[a] | moved[b]
+    a, b = a[keep], b[keep]
+    tris = np.empty((2 * len(a), 3, 3))
+    tris[0::2, 0], tris[0::2, 1], tris[0::2, 2] = old[a], old[b], new[b]
+    tris[1::2, 0], tris[1::2, 1], tris[1::2, 2] = old[a], new[b], new[a]
+    return tris
 
 
 def resample_front(front: CrackFront, spacing: float, passes: int = 8,

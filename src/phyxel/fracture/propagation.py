@@ -169,20 +169,26 @@ def classify(fronts: list[CrackFront], olds: list[np.ndarray], geometry_of, crac
         attach[rows[on]] = np.asarray(end_crack)[on]
         surface_point[rows[on]] = projected[on]
     # the boundary, with snapping (§3.3): when a front crosses the surface, its nodes within
-    # d of the surface are projected onto it too; end nodes always ride on it
-    start = 0
-    for f, k in zip(fronts, sizes, strict=True):
-        rows = np.arange(start, start + k)
-        start += k
-        rows = rows[~crossed[rows]]
+    # d of the surface are projected onto it too; end nodes always ride on it. The fronts of
+    # one body are queried together.
+    owner = np.repeat(np.arange(len(fronts)), sizes)
+    geometries = [geometry_of(f) for f in fronts]
+    kinds: dict[int, list[int]] = {}
+    for index, geometry in enumerate(geometries):
+        kinds.setdefault(id(geometry), []).append(index)
+    for members in kinds.values():
+        geometry = geometries[members[0]]
+        mine = np.zeros(len(fronts), bool)
+        mine[members] = True
+        rows = np.flatnonzero(mine[owner] & ~crossed)
         if len(rows) == 0:
             continue
-        geometry = geometry_of(f)
         phi = geometry.signed_distance(new[rows])
         crossing = (phi > HYSTERESIS * d[rows]) & ~boundary_end[rows]
         near = crossing | boundary_end[rows]
-        if crossing.any():
-            near |= phi > -d[rows]
+        front_crosses = np.zeros(len(fronts), bool)
+        front_crosses[owner[rows[crossing]]] = True
+        near |= front_crosses[owner[rows]] & (phi > -d[rows])
         if near.any():
             r = rows[near]
             outside[r] = True

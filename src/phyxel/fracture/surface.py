@@ -17,6 +17,12 @@ from phyxel.fracture import _kernels
 
 __all__ = ["CrackSurface", "CrackSet", "planar_cut"]
 
+BLOCK = 8
+"""Triangles per block of the block scan (``CrackSet.candidates`` with few triangles)."""
+BLOCK_SCAN = 2048
+"""Up to this many triangles, candidates come from a scan over blocks of consecutive
+triangles (a step's swept triangles: a few hundred) instead of the hash grid."""
+
 
 @dataclass
 class CrackSurface:
@@ -80,6 +86,7 @@ class CrackSet:
             _kernels.triangle_spheres(self.triangles, self.centres, self.radii)
         self.reach = float(self.radii.max(initial=0.0))
         self._grids: dict[float, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._block_spheres: tuple[np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -106,16 +113,34 @@ class CrackSet:
         if len(self.triangles) == 0 or m == 0:
             return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
         reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
-        cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
         offsets = np.zeros(m + 1, np.int64)
-        _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell, start,
-                                 order, False, offsets, np.zeros(0, np.int64))
+        if len(self.triangles) <= BLOCK_SCAN:  # few triangles (one step's): scan blocks
+            centre, spread = self._blocks()
+            _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK, centre,
+                                      spread, False, offsets, np.zeros(0, np.int64))
+        else:
+            cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
+            _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
+                                     start, order, False, offsets, np.zeros(0, np.int64))
         counts = offsets[1:].copy()
         np.cumsum(counts, out=offsets[1:])
         out = np.zeros(int(offsets[-1]), np.int64)
-        _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell, start,
-                                 order, True, offsets, out)
+        if len(self.triangles) <= BLOCK_SCAN:
+            _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK, centre,
+                                      spread, True, offsets, out)
+        else:
+            _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
+                                     start, order, True, offsets, out)
         return offsets, out, counts > 0
+
+    def _blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding spheres of the blocks of BLOCK consecutive triangles."""
+        if getattr(self, "_block_spheres", None) is None:
+            count = -(-len(self.triangles) // BLOCK)
+            centre, spread = np.zeros((count, 3)), np.zeros(count)
+            _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
+            self._block_spheres = (centre, spread)
+        return self._block_spheres
 
 
 def planar_cut(point, normal, half_size: float, front=None) -> CrackSurface:

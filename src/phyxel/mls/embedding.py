@@ -39,12 +39,32 @@ class Embedding:
 
 
 def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: np.ndarray,
-                    support_radius: np.ndarray, node_body: np.ndarray) -> Embedding:
+                    support_radius: np.ndarray, node_body: np.ndarray,
+                    tree: cKDTree | None = None) -> Embedding:
     """Embed rest-space points (m, 3) [m] in the nodes of their own body whose support
-    h_j covers them; a point no support reaches takes its nearest node."""
+    h_j covers them; a point no support reaches takes its nearest node. ``tree``, a cKDTree
+    over all of ``rest_position``, saves building one per body (few points, many nodes)."""
     m = len(points)
     sources, targets = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-    for body in np.unique(point_body):
+    if tree is not None and m:
+        pairs = cKDTree(points).sparse_distance_matrix(tree, float(support_radius.max()),
+                                                       output_type="ndarray")
+        pairs = pairs[(pairs["v"] < support_radius[pairs["j"]])
+                      & (node_body[pairs["j"]] == point_body[pairs["i"]])]
+        covered = np.zeros(m, bool)
+        covered[pairs["i"]] = True
+        sources.append(pairs["i"].astype(np.int64))
+        targets.append(pairs["j"].astype(np.int64))
+        lonely = np.flatnonzero(~covered)
+        if len(lonely):  # these take their nearest node of their own body
+            more = build_embedding(points[lonely], point_body[lonely], rest_position,
+                                   support_radius, node_body)
+            sources.append(lonely[more.source()])
+            targets.append(more.indices.astype(np.int64))
+        points_todo = np.zeros(0, np.int64)
+    else:
+        points_todo = np.unique(point_body)
+    for body in points_todo:
         members = np.flatnonzero(node_body == body)
         pts = np.flatnonzero(point_body == body)
         if len(members) == 0:
