@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture import _kernels
+from phyxel.mls import _kernels as mls_kernels
 
 __all__ = ["CrackSurface", "CrackSet", "planar_cut"]
 
@@ -132,6 +133,22 @@ class CrackSet:
             _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
                                      start, order, True, offsets, out)
         return offsets, out, counts > 0
+
+    def segment_grid(self, cell: float) -> tuple:
+        """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
+        at least ``cell`` [m] (and at most 64 per axis): (lo, cell, dims, start, items)."""
+        grids = getattr(self, "_segment_grids", None)
+        if grids is None:
+            grids = self._segment_grids = {}
+        if cell not in grids:
+            ends = self.front_segments.reshape(-1, 3)
+            lo = ends.min(axis=0) if len(ends) else np.zeros(3)
+            extent = (ends.max(axis=0) - lo) if len(ends) else np.zeros(3)
+            size = max(float(cell), float(extent.max()) / 64.0, 1e-12)
+            dims = np.minimum(np.floor(extent / size).astype(np.int64) + 1, 65)
+            start, items = mls_kernels.segment_grid(self.front_segments, lo, size, dims)
+            grids[cell] = (lo, size, dims, start, items)
+        return grids[cell]
 
     def _blocks(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounding spheres of the blocks of BLOCK consecutive triangles."""

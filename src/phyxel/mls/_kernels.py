@@ -278,6 +278,82 @@ def distance_to_segments(x, segments):
     return np.sqrt(best2)
 
 
+@njit
+def segment_grid(segments, lo, cell, dims):
+    """A dense grid over segments (s, 2, 3): cell (ix, iy, iz) of edge ``cell`` from corner
+    ``lo`` lists the segments whose bounding box overlaps it, items[start[c]:start[c+1]]
+    with c = (ix·dims[1] + iy)·dims[2] + iz. Returns (start, items)."""
+    n = dims[0] * dims[1] * dims[2]
+    start = np.zeros(n + 1, np.int64)
+    for fill in range(2):
+        cursor = start.copy()
+        items = np.empty(start[n] if fill else 0, np.int64)
+        for q in range(segments.shape[0]):
+            a = np.empty(3, np.int64)
+            b = np.empty(3, np.int64)
+            for c in range(3):
+                low = min(segments[q, 0, c], segments[q, 1, c])
+                high = max(segments[q, 0, c], segments[q, 1, c])
+                a[c] = min(max(np.int64(np.floor((low - lo[c]) / cell)), 0), dims[c] - 1)
+                b[c] = min(max(np.int64(np.floor((high - lo[c]) / cell)), 0), dims[c] - 1)
+            for ix in range(a[0], b[0] + 1):
+                for iy in range(a[1], b[1] + 1):
+                    for iz in range(a[2], b[2] + 1):
+                        k = (ix * dims[1] + iy) * dims[2] + iz
+                        if fill:
+                            items[cursor[k]] = q
+                            cursor[k] += 1
+                        else:
+                            start[k + 1] += 1
+        if not fill:
+            for k in range(n):
+                start[k + 1] += start[k]
+    return start, items
+
+
+@njit
+def front_distance(x, first, stop, bound, segments, lo, cell, dims, start, items):
+    """``distance_to_segments`` of x to the segments first:stop where it is below
+    ``bound``, through ``segment_grid``: the same value whenever the distance is below the
+    bound (the nearest segment is among those listed near x), else some value ≥ bound or
+    inf."""
+    if stop <= first:
+        return np.inf
+    a = np.empty(3, np.int64)
+    b = np.empty(3, np.int64)
+    for c in range(3):
+        a[c] = np.int64(np.floor((x[c] - bound - lo[c]) / cell))
+        b[c] = np.int64(np.floor((x[c] + bound - lo[c]) / cell))
+        if b[c] < 0 or a[c] > dims[c] - 1:
+            return np.inf
+        a[c] = max(a[c], 0)
+        b[c] = min(b[c], dims[c] - 1)
+    best2 = np.inf
+    x0, x1, x2 = x[0], x[1], x[2]
+    for ix in range(a[0], b[0] + 1):
+        for iy in range(a[1], b[1] + 1):
+            for iz in range(a[2], b[2] + 1):
+                k = (ix * dims[1] + iy) * dims[2] + iz
+                for q in range(start[k], start[k + 1]):
+                    s = items[q]
+                    if s < first or s >= stop:
+                        continue
+                    a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
+                    b0 = segments[s, 1, 0] - a0
+                    b1 = segments[s, 1, 1] - a1
+                    b2 = segments[s, 1, 2] - a2
+                    d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+                    length2 = b0 * b0 + b1 * b1 + b2 * b2
+                    t = 0.0
+                    if length2 > 0.0:
+                        t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
+                    e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
+                    dist2 = e0 * e0 + e1 * e1 + e2 * e2
+                    if dist2 < best2:
+                        best2 = dist2
+    return np.sqrt(best2)
+
+
 @njit(inline="always")
 def _segment_hits_triangle(p, q, tri, out_point):
     """segment_triangle without temporaries, after an axis-aligned box reject: the
@@ -364,7 +440,8 @@ CHUNKS = 64
 @njit_parallel
 def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
                          triangles, triangle_crack, front_segments, front_offsets, kappa,
-                         source_mask, weight_inout, cut_crack, cut_point):
+                         source_mask, weight_inout, cut_crack, cut_point, grid_lo, grid_cell,
+                         grid_dims, grid_start, grid_items):
     """Transparency weights for the pairs (p, j) of a CSR over sources p (Organ et al. 1996;
     Pauly et al. 2005, §2.1): if the segment P_p→X_j crosses a crack surface at x_s, at
     distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
@@ -374,7 +451,8 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
     for source p; the front segments of crack c are
     ``front_segments[front_offsets[c]:front_offsets[c+1]]``. A pair left partly cut records
     its crack and x_s in ``cut_crack``/``cut_point`` (so later front motion can update it
-    without new segment tests); a pair cut fully gets cut_crack = −1."""
+    without new segment tests); a pair cut fully gets cut_crack = −1. d_s is found through
+    ``segment_grid`` (grid_*), with cells of at least κ h/2: beyond that ω' = 0 anyway."""
     m = offsets.shape[0] - 1
     most = 0
     for p in range(m):
@@ -400,14 +478,15 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
             _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates,
                          triangles, triangle_crack, front_segments, front_offsets, kappa,
                          weight_inout, cut_crack, cut_point, hit, plane, side, group,
-                         crack_of, reference, slab, side_p, skip)
+                         crack_of, reference, slab, side_p, skip, grid_lo, grid_cell,
+                         grid_dims, grid_start, grid_items)
 
 
 @njit
 def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, triangles,
                  triangle_crack, front_segments, front_offsets, kappa, weight_inout,
                  cut_crack, cut_point, hit, plane, side, group, crack_of, reference, slab,
-                 side_p, skip):
+                 side_p, skip, grid_lo, grid_cell, grid_dims, grid_start, grid_items):
     """``transparency_weights`` for the pairs of source p (scratch arrays passed in)."""
     # each candidate's plane (unnormalised normal, offset) and the side P_p is on: a
     # pair whose node lies strictly on the same side cannot cross it
@@ -452,8 +531,9 @@ def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, tr
             if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
                 continue
             crack = triangle_crack[t]
-            d_s = distance_to_segments(
-                hit, front_segments[front_offsets[crack]:front_offsets[crack + 1]])
+            d_s = front_distance(hit, front_offsets[crack], front_offsets[crack + 1],
+                                 0.5 * kappa * h_pair[k] * (1.0 + 1e-9), front_segments,
+                                 grid_lo, grid_cell, grid_dims, grid_start, grid_items)
             value = 0.0
             if d_s < np.inf:
                 value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
@@ -469,11 +549,12 @@ def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, tr
 
 @njit_parallel
 def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, front_offsets,
-                         kappa, weight_inout, cut_crack, cut_point):
+                         kappa, weight_inout, cut_crack, cut_point, grid_lo, grid_cell,
+                         grid_dims, grid_start, grid_items):
     """The partly cut pairs ``pairs`` after their cracks' fronts moved: d_s is measured again
     from the recorded crossing x_s; weights only decrease; a pair whose crack has no front
     left is cut fully (cut_crack = −1). source (q,) and h_pair (q,) are per listed pair:
-    the row of P it starts from and its support radius."""
+    the row of P it starts from and its support radius. d_s through ``segment_grid``."""
     for q in prange(pairs.shape[0]):
         k = pairs[q]
         crack = cut_crack[k]
@@ -481,8 +562,9 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
             continue
         p = source[q]
         j = indices[k]
-        d_s = distance_to_segments(
-            cut_point[k], front_segments[front_offsets[crack]:front_offsets[crack + 1]])
+        d_s = front_distance(cut_point[k], front_offsets[crack], front_offsets[crack + 1],
+                             0.5 * kappa * h_pair[q] * (1.0 + 1e-9), front_segments, grid_lo,
+                             grid_cell, grid_dims, grid_start, grid_items)
         value = 0.0
         if d_s < np.inf:
             r = _distance(X[j], P[p]) / h_pair[q]

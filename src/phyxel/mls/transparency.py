@@ -61,6 +61,13 @@ class PairCuts:
         return np.flatnonzero(self.crack >= 0)
 
 
+def _front_grid(cracks: CrackSet, h: np.ndarray) -> tuple:
+    """The cracks' front segments in a grid with cells of κ h_max / 2, the distance beyond
+    which a crossing cuts fully (ω(r + (2 d_s/(κ h))²) = 0 for d_s ≥ κ h/2)."""
+    h_max = float(np.max(h)) if len(h) else 1.0
+    return cracks.segment_grid(0.5 * KAPPA * h_max)
+
+
 def _candidate_csr(cracks: CrackSet, P: np.ndarray, reach: np.ndarray, rows: np.ndarray,
                    m: int):
     sub_offsets, sub_cand, has = cracks.candidates(P[rows], reach[rows])
@@ -89,7 +96,7 @@ def cut_pairs(cracks: CrackSet, offsets, indices, P, X, h_pair, reach, weights: 
     _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
                                   cracks.triangles, cracks.crack, cracks.front_segments,
                                   cracks.front_offsets, KAPPA, near, weights, cuts.crack,
-                                  cuts.point)
+                                  cuts.point, *_front_grid(cracks, h_pair))
 
 
 def visible_from_anchor(nbr: Neighborhood, offsets: np.ndarray, nodes: np.ndarray,
@@ -120,7 +127,8 @@ def _refresh_partial(cuts: PairCuts, cracks: CrackSet, pairs: np.ndarray, source
         return pairs
     before = weights[pairs].copy()
     _kernels.refresh_partial_cuts(pairs, source, indices, P, X, h, cracks.front_segments,
-                                  cracks.front_offsets, KAPPA, weights, cuts.crack, cuts.point)
+                                  cracks.front_offsets, KAPPA, weights, cuts.crack, cuts.point,
+                                  *_front_grid(cracks, h))
     return pairs[weights[pairs] != before]
 
 
@@ -203,7 +211,7 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
                                           cracks.triangles, cracks.crack, cracks.front_segments,
                                           cracks.front_offsets, KAPPA,
                                           np.ones(len(rows), bool), sub_raw, sub_crack,
-                                          sub_point)
+                                          sub_point, *_front_grid(cracks, support_radius))
             lowered = np.flatnonzero(sub_raw != raw[pair])
             changed = pair[lowered]
             raw[changed] = sub_raw[lowered]
