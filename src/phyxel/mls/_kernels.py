@@ -311,6 +311,13 @@ def segment_grid(segments, lo, cell, dims):
     return start, items
 
 
+@njit(inline="always")
+def _cut_reach(r, kappa_h):
+    """The distance d_s from the front beyond which ω(r + (2 d_s/(κh))²) is exactly 0, with
+    a margin for rounding: (2 d_s/(κh))² ≥ 1 − r + 1e-12 there."""
+    return 0.5 * kappa_h * np.sqrt(max(1.0 - r, 0.0) + 1e-12) * (1.0 + 1e-9)
+
+
 @njit
 def front_distance(x, first, stop, bound, segments, lo, cell, dims, start, items):
     """``distance_to_segments`` of x to the segments first:stop where it is below
@@ -532,7 +539,7 @@ def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, tr
                 continue
             crack = triangle_crack[t]
             d_s = front_distance(hit, front_offsets[crack], front_offsets[crack + 1],
-                                 0.5 * kappa * h_pair[k] * (1.0 + 1e-9), front_segments,
+                                 _cut_reach(r, kappa * h_pair[k]), front_segments,
                                  grid_lo, grid_cell, grid_dims, grid_start, grid_items)
             value = 0.0
             if d_s < np.inf:
@@ -562,12 +569,12 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
             continue
         p = source[q]
         j = indices[k]
+        r = _distance(X[j], P[p]) / h_pair[q]
         d_s = front_distance(cut_point[k], front_offsets[crack], front_offsets[crack + 1],
-                             0.5 * kappa * h_pair[q] * (1.0 + 1e-9), front_segments, grid_lo,
+                             _cut_reach(r, kappa * h_pair[q]), front_segments, grid_lo,
                              grid_cell, grid_dims, grid_start, grid_items)
         value = 0.0
         if d_s < np.inf:
-            r = _distance(X[j], P[p]) / h_pair[q]
             value = weight(r + (2.0 * d_s / (kappa * h_pair[q])) ** 2)
         if value < weight_inout[k]:
             weight_inout[k] = value

@@ -62,10 +62,11 @@ class PairCuts:
 
 
 def _front_grid(cracks: CrackSet, h: np.ndarray) -> tuple:
-    """The cracks' front segments in a grid with cells of κ h_max / 2, the distance beyond
-    which a crossing cuts fully (ω(r + (2 d_s/(κ h))²) = 0 for d_s ≥ κ h/2)."""
+    """The cracks' front segments in a grid with cells of κ h_max / 4 (a crossing at
+    d_s ≥ κ h/2 from the front cuts fully: ω(r + (2 d_s/(κ h))²) = 0, so the kernels
+    search no farther)."""
     h_max = float(np.max(h)) if len(h) else 1.0
-    return cracks.segment_grid(0.5 * KAPPA * h_max)
+    return cracks.segment_grid(0.25 * KAPPA * h_max)
 
 
 def _candidate_csr(cracks: CrackSet, P: np.ndarray, reach: np.ndarray, rows: np.ndarray,
