@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from phyxel.fracture.front import CrackFront, tangents
+from phyxel.fracture.front import CrackFront
 from phyxel.mls.embedding import append_embedding, build_embedding
 from phyxel.mls.transparency import normalise, visible_from_anchor
 from phyxel.state import SHEET_FRACTURE
@@ -30,23 +30,20 @@ def visibility_points(surfels, rows: np.ndarray) -> np.ndarray:
     return surfels.rest_position[rows] + offset[:, None] * surfels.rest_normal[rows]
 
 
-def _pairs(world, front: CrackFront, radius: float, reference_normal: np.ndarray):
-    """Positions, normals, sheets and body of the surfel pairs one front emits now."""
-    emit = front.travel >= radius
-    if not emit.any():
-        return None
-    t = tangents(front.nodes, front.closed)[emit]
-    normal = np.cross(t, front.direction[emit])
-    length = np.linalg.norm(normal, axis=1)
-    flat = length < 1e-9 * np.maximum(np.linalg.norm(front.direction[emit], axis=1), 1e-300)
-    normal[flat] = reference_normal
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    normal[normal @ reference_normal < 0] *= -1.0
-    points = front.nodes[emit]
-    sheet = world.crack_sheets[front.crack]
-    front.travel[emit] = 0.0
-    return (np.concatenate([points, points]), np.concatenate([normal, -normal]),
-            np.repeat([sheet, sheet + 1], len(points)), world.sheets[sheet].body)
+def _flat_tangents(fronts: list[CrackFront]) -> np.ndarray:
+    """``tangents`` of every front, concatenated in front order."""
+    sizes = np.array([f.count for f in fronts], np.int64)
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    stop = start + np.repeat(sizes, sizes)
+    closed = np.repeat([f.closed for f in fronts], sizes)
+    i = np.arange(int(sizes.sum()))
+    last, first = i + 1 >= stop, i == start
+    forward = np.where(last, np.where(closed, start, i), i + 1)
+    backward = np.where(first, np.where(closed, stop - 1, i), i - 1)
+    nodes = np.concatenate([f.nodes for f in fronts])
+    t = nodes[forward] - nodes[backward]
+    norm = np.linalg.norm(t, axis=1, keepdims=True)
+    return np.divide(t, norm, out=np.zeros_like(t), where=norm > 0)
 
 
 def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> int:
@@ -54,15 +51,38 @@ def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> i
     radius [m] since their last pair; the normals are the front's local plane normal t × d,
     oriented along the crack's reference normal for the + sheet. All fronts are appended in
     one go. Returns the number of surfels added."""
-    parts = [(p, r) for f, r, n in zip(fronts, radii, reference_normals, strict=True)
-             if (p := _pairs(world, f, r, n)) is not None]
-    if not parts:
+    if not fronts:
         return 0
-    positions = np.concatenate([p[0] for p, _ in parts])
-    normals = np.concatenate([p[1] for p, _ in parts])
-    sheets = np.concatenate([p[2] for p, _ in parts])
-    bodies = np.concatenate([np.full(len(p[0]), p[3]) for p, _ in parts])
-    radius = np.concatenate([np.full(len(p[0]), r) for p, r in parts])
+    sizes = np.array([f.count for f in fronts], np.int64)
+    radius_of = np.repeat(np.asarray(radii, float), sizes)
+    travel = np.concatenate([f.travel for f in fronts])
+    emit = travel >= radius_of
+    if not emit.any():
+        return 0
+    owner = np.repeat(np.arange(len(fronts)), sizes)[emit]
+    direction = np.concatenate([f.direction for f in fronts])[emit]
+    reference = np.asarray(reference_normals, float).reshape(-1, 3)[owner]
+    normal = np.cross(_flat_tangents(fronts)[emit], direction)
+    length = np.linalg.norm(normal, axis=1)
+    flat = length < 1e-9 * np.maximum(np.linalg.norm(direction, axis=1), 1e-300)
+    normal[flat] = reference[flat]
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    normal[np.einsum("ij,ij->i", normal, reference) < 0] *= -1.0
+    points = np.concatenate([f.nodes for f in fronts])[emit]
+    sheet = np.array([world.crack_sheets[f.crack] for f in fronts], np.int64)[owner]
+    body = np.array([world.sheets[world.crack_sheets[f.crack]].body for f in fronts])[owner]
+    start = 0
+    for f, k in zip(fronts, sizes, strict=True):
+        f.travel = np.where(emit[start:start + k], 0.0, f.travel)
+        start += k
+    # per front, its + surfels then its − surfels
+    order = np.lexsort((np.arange(2 * len(owner)), np.repeat([0, 1], len(owner)),
+                        np.concatenate([owner, owner])))
+    positions = np.concatenate([points, points])[order]
+    normals = np.concatenate([normal, -normal])[order]
+    sheets = np.concatenate([sheet, sheet + 1])[order]
+    bodies = np.concatenate([body, body])[order]
+    radius = np.concatenate([radius_of[emit], radius_of[emit]])[order]
     count = len(positions)
     rows = world.surfels.append(rest_position=positions, rest_normal=normals, radius=radius,
                                 sheet=sheets, kind=np.full(count, SHEET_FRACTURE), body=bodies)
