@@ -361,3 +361,33 @@ def block_candidates(points, reach, centres, radius, block, block_centre, block_
                 found += 1
         if not fill:
             offsets[p + 1] = found
+
+
+@njit
+def thin_front(nodes, closed, spacing, out_keep, out_corners):
+    """Node removal of ``front._thin``: in order, a node (not an open front's end) whose
+    previous kept neighbour and next node are both closer than spacing/3 is dropped while
+    more than three remain; out_keep (k,) the kept nodes, out_corners (k, 3) the (previous,
+    dropped, next) rows of each removal. Returns the number of removals."""
+    n = nodes.shape[0]
+    kept = n
+    removed = 0
+    for i in range(n):
+        out_keep[i] = True
+    for i in range(n):
+        if not closed and (i == 0 or i == n - 1):
+            continue
+        prev = (i - 1) % n
+        nxt = (i + 1) % n
+        while not out_keep[prev] and prev != i:
+            prev = (prev - 1) % n
+        if _norm3(nodes[i, 0] - nodes[prev, 0], nodes[i, 1] - nodes[prev, 1],
+                  nodes[i, 2] - nodes[prev, 2]) < spacing / 3 and \
+                _norm3(nodes[nxt, 0] - nodes[i, 0], nodes[nxt, 1] - nodes[i, 1],
+                       nodes[nxt, 2] - nodes[i, 2]) < spacing / 3 and kept > 3:
+            out_keep[i] = False
+            kept -= 1
+            out_corners[removed, 0], out_corners[removed, 1] = prev, i
+            out_corners[removed, 2] = nxt
+            removed += 1
+    return removed

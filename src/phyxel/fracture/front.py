@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phyxel.fracture import _kernels
+
 __all__ = ["CrackFront", "tangents", "propagation_vectors", "sweep_triangles",
            "resample_front", "principal_stress", "split_at_surface"]
 
@@ -176,21 +178,14 @@ def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFro
 
 
 def _thin(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
-    nodes = front.nodes
+    nodes = np.ascontiguousarray(front.nodes, float)
     keep = np.ones(len(nodes), bool)
-    for i in range(len(nodes)):
-        if not front.closed and (i == 0 or i == len(nodes) - 1):
-            continue
-        prev_i = (i - 1) % len(nodes)
-        next_i = (i + 1) % len(nodes)
-        while not keep[prev_i] and prev_i != i:
-            prev_i = (prev_i - 1) % len(nodes)
-        if (np.linalg.norm(nodes[i] - nodes[prev_i]) < spacing / 3
-                and np.linalg.norm(nodes[next_i] - nodes[i]) < spacing / 3
-                and keep.sum() > 3):
-            keep[i] = False
-            if patches is not None:  # the corner the chord prev → next cuts off
-                patches.append([nodes[prev_i], nodes[i], nodes[next_i]])
+    corners = np.zeros((len(nodes), 3), np.int64)
+    removed = _kernels.thin_front(nodes, bool(front.closed), float(spacing), keep, corners)
+    if removed == 0:
+        return front
+    if patches is not None:  # the corner the chord prev → next cuts off
+        patches.extend(nodes[corners[:removed]])
     return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
                       front.active[keep], front.travel[keep], front.ends)
 
