@@ -15,7 +15,7 @@ from phyxel.fracture.front import CrackFront
 from phyxel.fracture.propagation import propagate, propagate_all
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
-from phyxel.mls.embedding import Embedding, append_embedding
+from phyxel.mls.embedding import Embedding, append_embedding, build_embedding
 from phyxel.mls.transparency import KAPPA, PairCuts, _refresh_partial, cut_pairs
 from tests.reference import weight
 
@@ -250,3 +250,18 @@ def test_fronts_propagated_together_move_as_each_alone():
         np.testing.assert_array_equal(fronts[i].active, front.active)
         np.testing.assert_array_equal(fronts[i].travel, front.travel)
     assert any(np.abs(f.nodes - o).max() > 0 for f, o in zip(fronts, olds, strict=True))
+
+
+def test_embedding_through_the_rest_tree_equals_the_per_body_search():
+    rng = np.random.default_rng(6)
+    X = rng.uniform(-0.5, 0.5, (300, 3))
+    h = rng.uniform(0.1, 0.2, len(X))
+    node_body = (X[:, 0] > 0).astype(np.int64)
+    points = rng.uniform(-0.8, 0.8, (200, 3))  # some beyond every support: nearest node
+    point_body = rng.integers(0, 2, len(points))
+    plain = build_embedding(points, point_body, X, h, node_body)
+    fast = build_embedding(points, point_body, X, h, node_body, tree=cKDTree(X))
+    for name in ("offsets", "indices", "weight", "raw"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(plain, name))
+    assert np.all(node_body[fast.indices] == point_body[fast.source()])
+    assert np.any(np.diff(fast.offsets) == 1)

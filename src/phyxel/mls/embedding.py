@@ -61,10 +61,10 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
                                    support_radius, node_body)
             sources.append(lonely[more.source()])
             targets.append(more.indices.astype(np.int64))
-        points_todo = np.zeros(0, np.int64)
+        bodies = np.zeros(0, np.int64)  # all done
     else:
-        points_todo = np.unique(point_body)
-    for body in points_todo:
+        bodies = np.unique(point_body)
+    for body in bodies:
         members = np.flatnonzero(node_body == body)
         pts = np.flatnonzero(point_body == body)
         if len(members) == 0:
