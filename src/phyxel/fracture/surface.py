@@ -88,6 +88,7 @@ class CrackSet:
         self.reach = float(self.radii.max(initial=0.0))
         self._grids: dict[float, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._block_spheres: tuple[np.ndarray, np.ndarray] | None = None
+        self._segment_grids: dict[float, tuple] = {}
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -137,9 +138,7 @@ class CrackSet:
     def segment_grid(self, cell: float) -> tuple:
         """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
         at least ``cell`` [m] (and at most 64 per axis): (lo, cell, dims, start, items)."""
-        grids = getattr(self, "_segment_grids", None)
-        if grids is None:
-            grids = self._segment_grids = {}
+        grids = self._segment_grids
         if cell not in grids:
             ends = self.front_segments.reshape(-1, 3)
             lo = ends.min(axis=0) if len(ends) else np.zeros(3)
@@ -152,7 +151,7 @@ class CrackSet:
 
     def _blocks(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounding spheres of the blocks of BLOCK consecutive triangles."""
-        if getattr(self, "_block_spheres", None) is None:
+        if self._block_spheres is None:
             count = -(-len(self.triangles) // BLOCK)
             centre, spread = np.zeros((count, 3)), np.zeros(count)
             _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
