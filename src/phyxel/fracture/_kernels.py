@@ -7,7 +7,7 @@ import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import closest_point_triangle
-from phyxel.mls._kernels import segment_triangle
+from phyxel.mls._kernels import segment_triangle, weight
 
 
 @njit_parallel
@@ -165,3 +165,229 @@ def smooth_rows(values, closed, passes):
                 current = values[i, c]
                 values[i, c] = 0.25 * previous[c] + 0.5 * current + 0.25 * after
                 previous[c] = current
+
+
+@njit(inline="always")
+def _add_stress(point, j, X, h, stress, acc):
+    """acc += ω(|point − X_j|/h_j) S_j; returns the weight."""
+    d = np.sqrt((point[0] - X[j, 0]) ** 2 + (point[1] - X[j, 1]) ** 2
+                + (point[2] - X[j, 2]) ** 2)
+    if d >= h[j]:
+        return 0.0
+    w = weight(d / h[j])
+    for c in range(6):
+        acc[c] += w * stress[j, c]
+    return w
+
+
+@njit_parallel
+def sample_stress(points, nearest, offsets, indices, transparency_weight, X, h, stress,
+                  out, out_anchor):
+    """Stress at points p: Σ_j ω(|p − X_j|/h_j) S_j / Σ_j ω(…) over j = a and the nodes
+    the anchor a = nearest[p] still couples to (ω'_aj > 0), in increasing j (the rows of
+    ``indices`` are sorted); out (m, 6), out_anchor[p] = a (−1 where no weight is left)."""
+    for p in prange(points.shape[0]):
+        a = nearest[p]
+        total = 0.0
+        acc = np.zeros(6)
+        own = False  # a itself is added at its place in the increasing order
+        for k in range(offsets[a], offsets[a + 1]):
+            j = indices[k]
+            if not own and j > a:
+                total += _add_stress(points[p], a, X, h, stress, acc)
+                own = True
+            if transparency_weight[k] > 0.0:
+                total += _add_stress(points[p], j, X, h, stress, acc)
+        if not own:
+            total += _add_stress(points[p], a, X, h, stress, acc)
+        if total > 0.0:
+            out_anchor[p] = a
+            for c in range(6):
+                out[p, c] = acc[c] / total
+
+
+@njit(inline="always")
+def _norm3(x, y, z):
+    return np.sqrt(x * x + y * y + z * z)
+
+
+@njit
+def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshold, spacing,
+                     smoothing, speed, history, dt, cap, out_old, out_active):
+    """One propagation step of every front f, the rows offsets[f]:offsets[f+1] of the flat
+    arrays (``propagation.propagate_all`` documents the rule): nodes, direction and travel
+    (k, 3), (k, 3), (k,) are updated in place, out_old gets the old positions and
+    out_active whether a node's smoothed λ reached its threshold. lam, v : the principal
+    stress and direction per node; spacing : local node spacing; per front: closed,
+    smoothing length, speed factor α, history γ; cap : the step cap in node spacings."""
+    for f in range(offsets.shape[0] - 1):
+        a, b = offsets[f], offsets[f + 1]
+        k = b - a
+        for i in range(a, b):
+            for c in range(3):
+                out_old[i, c] = nodes[i, c]
+        if k < 2:
+            for i in range(a, b):
+                out_active[i] = False
+            continue
+        gap = 0.0
+        for i in range(a, b - 1):
+            gap += _norm3(nodes[i + 1, 0] - nodes[i, 0], nodes[i + 1, 1] - nodes[i, 1],
+                          nodes[i + 1, 2] - nodes[i, 2])
+        gap /= k - 1
+        passes = int(np.ceil(2.0 * (smoothing[f] / max(gap, 1e-300)) ** 2))
+        passes = min(passes, 4 * k)
+        centre = np.zeros(3)
+        for i in range(a, b):
+            for c in range(3):
+                centre[c] += nodes[i, c]
+        for c in range(3):
+            centre[c] /= k
+        unit = np.empty((k, 3))
+        smooth_lam = np.empty((k, 1))
+        for i in range(a, b):
+            # the tangent (c_{i+1} − c_{i−1}), clamped at open ends
+            nxt = i + 1 if i + 1 < b else (a if closed[f] else i)
+            prv = i - 1 if i > a else (b - 1 if closed[f] else i)
+            tx = nodes[nxt, 0] - nodes[prv, 0]
+            ty = nodes[nxt, 1] - nodes[prv, 1]
+            tz = nodes[nxt, 2] - nodes[prv, 2]
+            tn = _norm3(tx, ty, tz)
+            if tn > 0.0:
+                tx, ty, tz = tx / tn, ty / tn, tz / tn
+            else:
+                tx, ty, tz = 0.0, 0.0, 0.0
+            dx = v[i, 1] * tz - v[i, 2] * ty
+            dy = v[i, 2] * tx - v[i, 0] * tz
+            dz = v[i, 0] * ty - v[i, 1] * tx
+            if _norm3(direction[i, 0], direction[i, 1], direction[i, 2]) > 0.0:
+                ax, ay, az = direction[i, 0], direction[i, 1], direction[i, 2]
+            else:  # a new loop grows outwards
+                ax, ay, az = nodes[i, 0] - centre[0], nodes[i, 1] - centre[1], \
+                    nodes[i, 2] - centre[2]
+            if dx * ax + dy * ay + dz * az < 0.0:
+                dx, dy, dz = -dx, -dy, -dz
+            unit[i - a, 0], unit[i - a, 1], unit[i - a, 2] = dx, dy, dz
+            smooth_lam[i - a, 0] = lam[i]
+        smooth_rows(smooth_lam, closed[f], passes)
+        smooth_rows(unit, closed[f], passes)
+        any_active = False
+        for i in range(a, b):
+            out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
+            any_active = any_active or out_active[i]
+        if not any_active:
+            continue
+        for i in range(a, b):
+            q = i - a
+            un = _norm3(unit[q, 0], unit[q, 1], unit[q, 2])
+            ux, uy, uz = 0.0, 0.0, 0.0
+            if un > 0.0:
+                ux, uy, uz = unit[q, 0] / un, unit[q, 1] / un, unit[q, 2] / un
+            pn = _norm3(direction[i, 0], direction[i, 1], direction[i, 2])
+            if pn > 0.0:  # the history blend of the directions (blend_directions)
+                ux = history[f] * (direction[i, 0] / pn) + (1.0 - history[f]) * ux
+                uy = history[f] * (direction[i, 1] / pn) + (1.0 - history[f]) * uy
+                uz = history[f] * (direction[i, 2] / pn) + (1.0 - history[f]) * uz
+                mn = _norm3(ux, uy, uz)
+                if mn > 0.0:
+                    ux, uy, uz = ux / mn, uy / mn, uz / mn
+                else:
+                    ux, uy, uz = 0.0, 0.0, 0.0
+            rate = speed[f] * max(smooth_lam[q, 0], 0.0)
+            dx, dy, dz = ux * rate, uy * rate, uz * rate
+            sx, sy, sz = dx * dt, dy * dt, dz * dt
+            length = _norm3(sx, sy, sz)
+            scale = min(1.0, cap * spacing[i] / max(length, 1e-300))
+            sx, sy, sz = sx * scale, sy * scale, sz * scale
+            if not out_active[i]:
+                sx, sy, sz = 0.0, 0.0, 0.0
+            moved = _norm3(sx, sy, sz)
+            nodes[i, 0] += sx
+            nodes[i, 1] += sy
+            nodes[i, 2] += sz
+            if out_active[i] and moved > 0.0:
+                direction[i, 0], direction[i, 1], direction[i, 2] = dx, dy, dz
+            travel[i] += moved
+
+
+@njit
+def block_spheres(centres, radius, block, out_centre, out_radius):
+    """Bounding spheres of the blocks of ``block`` consecutive triangle spheres (the
+    triangles a front sweeps in one step are consecutive and close together)."""
+    t = centres.shape[0]
+    for b in range(out_radius.shape[0]):
+        lo, hi = b * block, min(t, (b + 1) * block)
+        for c in range(3):
+            out_centre[b, c] = 0.0
+            for q in range(lo, hi):
+                out_centre[b, c] += centres[q, c]
+            out_centre[b, c] /= hi - lo
+        r = 0.0
+        for q in range(lo, hi):
+            d = np.sqrt((centres[q, 0] - out_centre[b, 0]) ** 2
+                        + (centres[q, 1] - out_centre[b, 1]) ** 2
+                        + (centres[q, 2] - out_centre[b, 2]) ** 2)
+            r = max(r, d + radius[q])
+        out_radius[b] = r
+
+
+@njit_parallel
+def block_candidates(points, reach, centres, radius, block, block_centre, block_radius, fill,
+                     offsets, out):
+    """The triangles of ``grid_candidates`` (bounding sphere within reach[p] of points[p])
+    by a scan over blocks of consecutive triangles, for few triangles: with fill = False
+    counts them into offsets[p + 1], with fill = True writes them to
+    out[offsets[p]:offsets[p + 1]], in increasing order."""
+    t = centres.shape[0]
+    for p in prange(points.shape[0]):
+        found = 0
+        base = offsets[p] if fill else 0
+        for b in range(block_radius.shape[0]):
+            d2 = 0.0
+            for c in range(3):
+                d2 += (points[p, c] - block_centre[b, c]) ** 2
+            limit = reach[p] + block_radius[b]
+            if d2 > limit * limit:
+                continue
+            for q in range(b * block, min(t, (b + 1) * block)):
+                d2 = 0.0
+                for c in range(3):
+                    d2 += (points[p, c] - centres[q, c]) ** 2
+                limit = reach[p] + radius[q]
+                if d2 > limit * limit:
+                    continue
+                if fill:
+                    out[base + found] = q
+                found += 1
+        if not fill:
+            offsets[p + 1] = found
+
+
+@njit
+def thin_front(nodes, closed, spacing, out_keep, out_corners):
+    """Node removal of ``front._thin``: in order, a node (not an open front's end) whose
+    previous kept neighbour and next node are both closer than spacing/3 is dropped while
+    more than three remain; out_keep (k,) the kept nodes, out_corners (k, 3) the (previous,
+    dropped, next) rows of each removal. Returns the number of removals."""
+    n = nodes.shape[0]
+    kept = n
+    removed = 0
+    for i in range(n):
+        out_keep[i] = True
+    for i in range(n):
+        if not closed and (i == 0 or i == n - 1):
+            continue
+        prev = (i - 1) % n
+        nxt = (i + 1) % n
+        while not out_keep[prev] and prev != i:
+            prev = (prev - 1) % n
+        if _norm3(nodes[i, 0] - nodes[prev, 0], nodes[i, 1] - nodes[prev, 1],
+                  nodes[i, 2] - nodes[prev, 2]) < spacing / 3 and \
+                _norm3(nodes[nxt, 0] - nodes[i, 0], nodes[nxt, 1] - nodes[i, 1],
+                       nodes[nxt, 2] - nodes[i, 2]) < spacing / 3 and kept > 3:
+            out_keep[i] = False
+            kept -= 1
+            out_corners[removed, 0], out_corners[removed, 1] = prev, i
+            out_corners[removed, 2] = nxt
+            removed += 1
+    return removed

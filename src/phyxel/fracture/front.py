@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phyxel.fracture import _kernels
+
 __all__ = ["CrackFront", "tangents", "propagation_vectors", "sweep_triangles",
            "resample_front", "principal_stress", "split_at_surface"]
 
@@ -108,16 +110,17 @@ def sweep_triangles(old: np.ndarray, new: np.ndarray, closed: bool,
     """The surface a front sweeps from ``old`` to ``new`` node positions: two triangles per
     front edge whose nodes moved more than ``tolerance`` [m], (2e, 3, 3) float64 (DESIGN.md
     "A crack owns a swept surface")."""
+    old, new = np.asarray(old, float).reshape(-1, 3), np.asarray(new, float).reshape(-1, 3)
     k = len(old)
-    edges = [(i, (i + 1) % k) for i in range(k if closed else k - 1)]
-    moved = np.linalg.norm(np.asarray(new) - np.asarray(old), axis=1) > tolerance
-    tris = []
-    for a, b in edges:
-        if not (moved[a] or moved[b]):
-            continue
-        tris.append([old[a], old[b], new[b]])
-        tris.append([old[a], new[b], new[a]])
-    return np.asarray(tris, float).reshape(-1, 3, 3)
+    a = np.arange(k if closed else max(k - 1, 0))
+    b = (a + 1) % max(k, 1)
+    moved = np.linalg.norm(new - old, axis=1) > tolerance
+    keep = moved[a] | moved[b]
+    a, b = a[keep], b[keep]
+    tris = np.empty((2 * len(a), 3, 3))
+    tris[0::2, 0], tris[0::2, 1], tris[0::2, 2] = old[a], old[b], new[b]
+    tris[1::2, 0], tris[1::2, 1], tris[1::2, 2] = old[a], new[b], new[a]
+    return tris
 
 
 def resample_front(front: CrackFront, spacing: float, passes: int = 8,
@@ -175,21 +178,14 @@ def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFro
 
 
 def _thin(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
-    nodes = front.nodes
+    nodes = np.ascontiguousarray(front.nodes, float)
     keep = np.ones(len(nodes), bool)
-    for i in range(len(nodes)):
-        if not front.closed and (i == 0 or i == len(nodes) - 1):
-            continue
-        prev_i = (i - 1) % len(nodes)
-        next_i = (i + 1) % len(nodes)
-        while not keep[prev_i] and prev_i != i:
-            prev_i = (prev_i - 1) % len(nodes)
-        if (np.linalg.norm(nodes[i] - nodes[prev_i]) < spacing / 3
-                and np.linalg.norm(nodes[next_i] - nodes[i]) < spacing / 3
-                and keep.sum() > 3):
-            keep[i] = False
-            if patches is not None:  # the corner the chord prev → next cuts off
-                patches.append([nodes[prev_i], nodes[i], nodes[next_i]])
+    corners = np.zeros((len(nodes), 3), np.int64)
+    removed = _kernels.thin_front(nodes, bool(front.closed), float(spacing), keep, corners)
+    if removed == 0:
+        return front
+    if patches is not None:  # the corner the chord prev → next cuts off
+        patches.extend(nodes[corners[:removed]])
     return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
                       front.active[keep], front.travel[keep], front.ends)
 

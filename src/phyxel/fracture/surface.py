@@ -14,8 +14,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture import _kernels
+from phyxel.mls import _kernels as mls_kernels
 
 __all__ = ["CrackSurface", "CrackSet", "planar_cut"]
+
+BLOCK = 8
+"""Triangles per block of the block scan (``CrackSet.candidates`` with few triangles)."""
+BLOCK_SCAN = 2048
+"""Up to this many triangles, candidates come from a scan over blocks of consecutive
+triangles (a step's swept triangles: a few hundred) instead of the hash grid."""
 
 
 @dataclass
@@ -80,6 +87,8 @@ class CrackSet:
             _kernels.triangle_spheres(self.triangles, self.centres, self.radii)
         self.reach = float(self.radii.max(initial=0.0))
         self._grids: dict[float, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._block_spheres: tuple[np.ndarray, np.ndarray] | None = None
+        self._segment_grids: dict[float, tuple] = {}
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -106,16 +115,48 @@ class CrackSet:
         if len(self.triangles) == 0 or m == 0:
             return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
         reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
-        cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
         offsets = np.zeros(m + 1, np.int64)
-        _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell, start,
-                                 order, False, offsets, np.zeros(0, np.int64))
+        if len(self.triangles) <= BLOCK_SCAN:  # few triangles (one step's): scan blocks
+            centre, spread = self._blocks()
+            _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK, centre,
+                                      spread, False, offsets, np.zeros(0, np.int64))
+        else:
+            cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
+            _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
+                                     start, order, False, offsets, np.zeros(0, np.int64))
         counts = offsets[1:].copy()
         np.cumsum(counts, out=offsets[1:])
         out = np.zeros(int(offsets[-1]), np.int64)
-        _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell, start,
-                                 order, True, offsets, out)
+        if len(self.triangles) <= BLOCK_SCAN:
+            _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK, centre,
+                                      spread, True, offsets, out)
+        else:
+            _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
+                                     start, order, True, offsets, out)
         return offsets, out, counts > 0
+
+    def segment_grid(self, cell: float) -> tuple:
+        """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
+        at least ``cell`` [m] (and at most 64 per axis): (lo, cell, dims, start, items)."""
+        grids = self._segment_grids
+        if cell not in grids:
+            ends = self.front_segments.reshape(-1, 3)
+            lo = ends.min(axis=0) if len(ends) else np.zeros(3)
+            extent = (ends.max(axis=0) - lo) if len(ends) else np.zeros(3)
+            size = max(float(cell), float(extent.max()) / 64.0, 1e-12)
+            dims = np.minimum(np.floor(extent / size).astype(np.int64) + 1, 65)
+            start, items = mls_kernels.segment_grid(self.front_segments, lo, size, dims)
+            grids[cell] = (lo, size, dims, start, items)
+        return grids[cell]
+
+    def _blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding spheres of the blocks of BLOCK consecutive triangles."""
+        if self._block_spheres is None:
+            count = -(-len(self.triangles) // BLOCK)
+            centre, spread = np.zeros((count, 3)), np.zeros(count)
+            _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
+            self._block_spheres = (centre, spread)
+        return self._block_spheres
 
 
 def planar_cut(point, normal, half_size: float, front=None) -> CrackSurface:

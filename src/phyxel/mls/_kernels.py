@@ -278,6 +278,89 @@ def distance_to_segments(x, segments):
     return np.sqrt(best2)
 
 
+@njit
+def segment_grid(segments, lo, cell, dims):
+    """A dense grid over segments (s, 2, 3): cell (ix, iy, iz) of edge ``cell`` from corner
+    ``lo`` lists the segments whose bounding box overlaps it, items[start[c]:start[c+1]]
+    with c = (ix·dims[1] + iy)·dims[2] + iz. Returns (start, items)."""
+    n = dims[0] * dims[1] * dims[2]
+    start = np.zeros(n + 1, np.int64)
+    for fill in range(2):
+        cursor = start.copy()
+        items = np.empty(start[n] if fill else 0, np.int64)
+        for q in range(segments.shape[0]):
+            a = np.empty(3, np.int64)
+            b = np.empty(3, np.int64)
+            for c in range(3):
+                low = min(segments[q, 0, c], segments[q, 1, c])
+                high = max(segments[q, 0, c], segments[q, 1, c])
+                a[c] = min(max(np.int64(np.floor((low - lo[c]) / cell)), 0), dims[c] - 1)
+                b[c] = min(max(np.int64(np.floor((high - lo[c]) / cell)), 0), dims[c] - 1)
+            for ix in range(a[0], b[0] + 1):
+                for iy in range(a[1], b[1] + 1):
+                    for iz in range(a[2], b[2] + 1):
+                        k = (ix * dims[1] + iy) * dims[2] + iz
+                        if fill:
+                            items[cursor[k]] = q
+                            cursor[k] += 1
+                        else:
+                            start[k + 1] += 1
+        if not fill:
+            for k in range(n):
+                start[k + 1] += start[k]
+    return start, items
+
+
+@njit(inline="always")
+def _cut_reach(r, kappa_h):
+    """The distance d_s from the front beyond which ω(r + (2 d_s/(κh))²) is exactly 0, with
+    a margin for rounding: (2 d_s/(κh))² ≥ 1 − r + 1e-12 there."""
+    return 0.5 * kappa_h * np.sqrt(max(1.0 - r, 0.0) + 1e-12) * (1.0 + 1e-9)
+
+
+@njit
+def front_distance(x, first, stop, bound, segments, lo, cell, dims, start, items):
+    """``distance_to_segments`` of x to the segments first:stop where it is below
+    ``bound``, through ``segment_grid``: the same value whenever the distance is below the
+    bound (the nearest segment is among those listed near x), else some value ≥ bound or
+    inf."""
+    if stop <= first:
+        return np.inf
+    a = np.empty(3, np.int64)
+    b = np.empty(3, np.int64)
+    for c in range(3):
+        a[c] = np.int64(np.floor((x[c] - bound - lo[c]) / cell))
+        b[c] = np.int64(np.floor((x[c] + bound - lo[c]) / cell))
+        if b[c] < 0 or a[c] > dims[c] - 1:
+            return np.inf
+        a[c] = max(a[c], 0)
+        b[c] = min(b[c], dims[c] - 1)
+    best2 = np.inf
+    x0, x1, x2 = x[0], x[1], x[2]
+    for ix in range(a[0], b[0] + 1):
+        for iy in range(a[1], b[1] + 1):
+            for iz in range(a[2], b[2] + 1):
+                k = (ix * dims[1] + iy) * dims[2] + iz
+                for q in range(start[k], start[k + 1]):
+                    s = items[q]
+                    if s < first or s >= stop:
+                        continue
+                    a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
+                    b0 = segments[s, 1, 0] - a0
+                    b1 = segments[s, 1, 1] - a1
+                    b2 = segments[s, 1, 2] - a2
+                    d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+                    length2 = b0 * b0 + b1 * b1 + b2 * b2
+                    t = 0.0
+                    if length2 > 0.0:
+                        t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
+                    e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
+                    dist2 = e0 * e0 + e1 * e1 + e2 * e2
+                    if dist2 < best2:
+                        best2 = dist2
+    return np.sqrt(best2)
+
+
 @njit(inline="always")
 def _segment_hits_triangle(p, q, tri, out_point):
     """segment_triangle without temporaries, after an axis-aligned box reject: the
@@ -312,10 +395,60 @@ def _segment_hits_triangle(p, q, tri, out_point):
     return t
 
 
+@njit
+def _candidate_slabs(candidates, first, count, triangles, triangle_crack, plane, group,
+                     crack_of, reference, slab):
+    """Group the candidates candidates[first:first+count] by crack: group[q] per
+    candidate, slab[g] = unit normal n (the area-weighted mean of the group's triangle
+    normals, each turned to agree with the group's first), the smallest and largest n·v over
+    the group's vertices, and 1.0 where the slab is usable (0.0: the normals cancelled).
+    Scratch arrays of at least ``count`` rows; returns the number of groups."""
+    groups = 0
+    for q in range(count):
+        c = triangle_crack[candidates[first + q]]
+        g = 0
+        while g < groups and crack_of[g] != c:
+            g += 1
+        if g == groups:
+            crack_of[g] = c
+            reference[g] = q
+            for a in range(6):
+                slab[g, a] = 0.0
+            groups += 1
+        group[q] = g
+        r = reference[g]
+        sign = 1.0
+        if plane[q, 0] * plane[r, 0] + plane[q, 1] * plane[r, 1] + plane[q, 2] * plane[r, 2] < 0.0:
+            sign = -1.0
+        for a in range(3):
+            slab[g, a] += sign * plane[q, a]
+    for g in range(groups):
+        length = np.sqrt(slab[g, 0] ** 2 + slab[g, 1] ** 2 + slab[g, 2] ** 2)
+        if length > 0.0:
+            for a in range(3):
+                slab[g, a] /= length
+            slab[g, 3], slab[g, 4], slab[g, 5] = np.inf, -np.inf, 1.0
+    for q in range(count):
+        g = group[q]
+        if slab[g, 5] == 0.0:
+            continue
+        tri = triangles[candidates[first + q]]
+        for v in range(3):
+            d = slab[g, 0] * tri[v, 0] + slab[g, 1] * tri[v, 1] + slab[g, 2] * tri[v, 2]
+            slab[g, 3] = min(slab[g, 3], d)
+            slab[g, 4] = max(slab[g, 4], d)
+    return groups
+
+
+CHUNKS = 64
+"""Rows of a CSR are processed in this many chunks (each with its own scratch arrays)."""
+
+
 @njit_parallel
 def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
                          triangles, triangle_crack, front_segments, front_offsets, kappa,
-                         source_mask, weight_inout, cut_crack, cut_point):
+                         source_mask, weight_inout, cut_crack, cut_point, grid_lo, grid_cell,
+                         grid_dims, grid_start, grid_items):
     """Transparency weights for the pairs (p, j) of a CSR over sources p (Organ et al. 1996;
     Pauly et al. 2005, §2.1): if the segment P_p→X_j crosses a crack surface at x_s, at
     distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
@@ -325,66 +458,110 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
     for source p; the front segments of crack c are
     ``front_segments[front_offsets[c]:front_offsets[c+1]]``. A pair left partly cut records
     its crack and x_s in ``cut_crack``/``cut_point`` (so later front motion can update it
-    without new segment tests); a pair cut fully gets cut_crack = −1."""
+    without new segment tests); a pair cut fully gets cut_crack = −1. d_s is found through
+    ``segment_grid`` (grid_*), with cells of at least κ h/2: beyond that ω' = 0 anyway."""
     m = offsets.shape[0] - 1
-    for p in prange(m):
-        if not source_mask[p]:
-            continue
+    most = 0
+    for p in range(m):
+        most = max(most, candidate_offsets[p + 1] - candidate_offsets[p])
+    chunks = min(m, CHUNKS)
+    for chunk in prange(chunks):
         hit = np.empty(3)
-        first = candidate_offsets[p]
-        count = candidate_offsets[p + 1] - first
-        if count == 0:
-            continue
-        # each candidate's plane (unnormalised normal, offset) and the side P_p is on: a
-        # pair whose node lies strictly on the same side cannot cross it
-        plane = np.empty((count, 4))
-        for q in range(count):
-            tri = triangles[candidates[first + q]]
-            e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
-            e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
-            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-            plane[q, 0], plane[q, 1], plane[q, 2] = nx, ny, nz
-            plane[q, 3] = nx * tri[0, 0] + ny * tri[0, 1] + nz * tri[0, 2]
-        side = np.empty(count)
-        for q in range(count):
-            side[q] = plane[q, 0] * P[p, 0] + plane[q, 1] * P[p, 1] + plane[q, 2] * P[p, 2] \
-                - plane[q, 3]
-        for k in range(offsets[p], offsets[p + 1]):
-            j = indices[k]
-            best = weight_inout[k]
-            if best <= 0.0:
+        plane = np.empty((most, 4))
+        side = np.empty(most)
+        group = np.empty(most, np.int64)
+        crack_of = np.empty(most, np.int64)
+        reference = np.empty(most, np.int64)
+        slab = np.empty((most, 6))
+        side_p = np.empty(most)
+        skip = np.zeros(most, np.bool_)
+        for p in range(chunk * m // chunks, (chunk + 1) * m // chunks):
+            if not source_mask[p]:
                 continue
-            r = _distance(X[j], P[p]) / h_pair[k]
-            for q in range(count):
-                s_j = plane[q, 0] * X[j, 0] + plane[q, 1] * X[j, 1] + plane[q, 2] * X[j, 2] \
-                    - plane[q, 3]
-                if s_j * side[q] > 0.0:
-                    continue
-                t = candidates[first + q]
-                if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
-                    continue
-                crack = triangle_crack[t]
-                d_s = distance_to_segments(
-                    hit, front_segments[front_offsets[crack]:front_offsets[crack + 1]])
-                value = 0.0
-                if d_s < np.inf:
-                    value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
-                if value < best:
-                    best = value
-                    cut_crack[k] = crack if value > 0.0 else -1
-                    for c in range(3):
-                        cut_point[k, c] = hit[c]
-                if best <= 0.0:
-                    break
-            weight_inout[k] = best
+            first = candidate_offsets[p]
+            count = candidate_offsets[p + 1] - first
+            if count == 0:
+                continue
+            _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates,
+                         triangles, triangle_crack, front_segments, front_offsets, kappa,
+                         weight_inout, cut_crack, cut_point, hit, plane, side, group,
+                         crack_of, reference, slab, side_p, skip, grid_lo, grid_cell,
+                         grid_dims, grid_start, grid_items)
+
+
+@njit
+def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, triangles,
+                 triangle_crack, front_segments, front_offsets, kappa, weight_inout,
+                 cut_crack, cut_point, hit, plane, side, group, crack_of, reference, slab,
+                 side_p, skip, grid_lo, grid_cell, grid_dims, grid_start, grid_items):
+    """``transparency_weights`` for the pairs of source p (scratch arrays passed in)."""
+    # each candidate's plane (unnormalised normal, offset) and the side P_p is on: a
+    # pair whose node lies strictly on the same side cannot cross it
+    for q in range(count):
+        tri = triangles[candidates[first + q]]
+        e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
+        e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
+        nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+        plane[q, 0], plane[q, 1], plane[q, 2] = nx, ny, nz
+        plane[q, 3] = nx * tri[0, 0] + ny * tri[0, 1] + nz * tri[0, 2]
+        side[q] = nx * P[p, 0] + ny * P[p, 1] + nz * P[p, 2] - plane[q, 3]
+    # the candidates of one crack (this step's strip of it, nearly flat) lie in a slab
+    # lo ≤ n·x ≤ hi: a pair with both ends beyond the same face of the slab skips them all
+    groups = _candidate_slabs(candidates, first, count, triangles, triangle_crack, plane,
+                              group, crack_of, reference, slab)
+    for g in range(groups):
+        side_p[g] = slab[g, 0] * P[p, 0] + slab[g, 1] * P[p, 1] + slab[g, 2] * P[p, 2]
+    for k in range(offsets[p], offsets[p + 1]):
+        j = indices[k]
+        best = weight_inout[k]
+        if best <= 0.0:
+            continue
+        pad = 1e-6 * h_pair[k]
+        clear = True
+        for g in range(groups):
+            s_x = slab[g, 0] * X[j, 0] + slab[g, 1] * X[j, 1] + slab[g, 2] * X[j, 2]
+            skip[g] = slab[g, 5] > 0.0 and (
+                (side_p[g] > slab[g, 4] + pad and s_x > slab[g, 4] + pad)
+                or (side_p[g] < slab[g, 3] - pad and s_x < slab[g, 3] - pad))
+            clear = clear and skip[g]
+        if clear:
+            continue
+        r = _distance(X[j], P[p]) / h_pair[k]
+        for q in range(count):
+            if skip[group[q]]:
+                continue
+            s_j = plane[q, 0] * X[j, 0] + plane[q, 1] * X[j, 1] + plane[q, 2] * X[j, 2] \
+                - plane[q, 3]
+            if s_j * side[q] > 0.0:
+                continue
+            t = candidates[first + q]
+            if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
+                continue
+            crack = triangle_crack[t]
+            d_s = front_distance(hit, front_offsets[crack], front_offsets[crack + 1],
+                                 _cut_reach(r, kappa * h_pair[k]), front_segments,
+                                 grid_lo, grid_cell, grid_dims, grid_start, grid_items)
+            value = 0.0
+            if d_s < np.inf:
+                value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
+            if value < best:
+                best = value
+                cut_crack[k] = crack if value > 0.0 else -1
+                for c in range(3):
+                    cut_point[k, c] = hit[c]
+            if best <= 0.0:
+                break
+        weight_inout[k] = best
 
 
 @njit_parallel
 def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, front_offsets,
-                         kappa, weight_inout, cut_crack, cut_point):
+                         kappa, weight_inout, cut_crack, cut_point, grid_lo, grid_cell,
+                         grid_dims, grid_start, grid_items):
     """The partly cut pairs ``pairs`` after their cracks' fronts moved: d_s is measured again
     from the recorded crossing x_s; weights only decrease; a pair whose crack has no front
-    left is cut fully (cut_crack = −1)."""
+    left is cut fully (cut_crack = −1). source (q,) and h_pair (q,) are per listed pair:
+    the row of P it starts from and its support radius. d_s through ``segment_grid``."""
     for q in prange(pairs.shape[0]):
         k = pairs[q]
         crack = cut_crack[k]
@@ -392,12 +569,13 @@ def refresh_partial_cuts(pairs, source, indices, P, X, h_pair, front_segments, f
             continue
         p = source[q]
         j = indices[k]
-        d_s = distance_to_segments(
-            cut_point[k], front_segments[front_offsets[crack]:front_offsets[crack + 1]])
+        r = _distance(X[j], P[p]) / h_pair[q]
+        d_s = front_distance(cut_point[k], front_offsets[crack], front_offsets[crack + 1],
+                             _cut_reach(r, kappa * h_pair[q]), front_segments, grid_lo,
+                             grid_cell, grid_dims, grid_start, grid_items)
         value = 0.0
         if d_s < np.inf:
-            r = _distance(X[j], P[p]) / h_pair[k]
-            value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
+            value = weight(r + (2.0 * d_s / (kappa * h_pair[q])) ** 2)
         if value < weight_inout[k]:
             weight_inout[k] = value
         if weight_inout[k] <= 0.0:
@@ -447,3 +625,13 @@ def point_gradients(offsets, indices, w, G, out_F):
             for a in range(3):
                 for b in range(3):
                     out_F[p, a, b] += wk * G[j, a, b]
+
+
+@njit_parallel
+def rows_with_any(offsets, indices, mask, out):
+    """out[p] = True if some pair (p, j) of the CSR has mask[j]."""
+    for p in prange(offsets.shape[0] - 1):
+        for k in range(offsets[p], offsets[p + 1]):
+            if mask[indices[k]]:
+                out[p] = True
+                break
