@@ -67,7 +67,7 @@ def test_an_interior_crack_becomes_a_surface_crack_by_splitting(penny_bar):
     assert sim._world.fracture_events.splits >= 1
     geometry = sim.model.bodies[0]
     ends = np.concatenate(penny_bar["open_ends"])
-    snap = float(sim.model.surfel_spacing[0])
+    snap = float(sim.model.crack_spacing[0])
     np.testing.assert_allclose(geometry.signed_distance(ends), 0.0, atol=1e-3 * snap)
 
 

@@ -40,6 +40,12 @@ log = logging.getLogger(__name__)
 SPEED_LIMIT_FACTOR = 20.0
 """A node faster than this × (wave speed + prescribed speeds) means the run blew up."""
 
+CRACK_NODES_PER_SPACING = 3.0
+"""Crack fronts are sampled, and fracture surfels sized, at the boundary surfels' radius
+(§3.2) but no finer than this many crack nodes per node spacing: finer fronts cost time per
+crack node and fracture surfels without resolving more of the stress field. (A sculpture
+with 249k surfels on 4.3k nodes would otherwise get seven crack nodes per node spacing.)"""
+
 
 @dataclass
 class World:
@@ -147,6 +153,12 @@ def _shape_spec(body, base_dir) -> tuple[object, float]:
     return shape.model_copy(update={"path": str(path)}), body.resolution
 
 
+def _crack_spacing(samples: _BodySamples) -> float:
+    """Spacing of crack nodes and radius of fracture surfels in one body [m]."""
+    surfel = float(np.mean(samples.surfels["radius"]))
+    return max(surfel, float(np.median(samples.nodes["spacing"])) / CRACK_NODES_PER_SPACING)
+
+
 def _assign_constraints(scene, nodes: Nodes) -> ConstraintSet:
     X = nodes.rest_position
     names = [b.name for b in scene.bodies]
@@ -224,7 +236,7 @@ def build_world(scene) -> World:
         crack_speed=np.array([m.crack_speed_factor for m in materials]),
         propagation_history=np.array([m.propagation_history for m in materials]),
         bodies=tuple(s.geometry for s in samples),
-        surfel_spacing=np.array([float(np.mean(s.surfels["radius"])) for s in samples]),
+        crack_spacing=np.array([_crack_spacing(s) for s in samples]),
         crack_samples=scene.simulation.crack_samples,
         fracture_interval=fracture_interval(materials, nodes, frame_time / substeps),
         contact_friction=scene.simulation.contact_friction,

@@ -50,7 +50,8 @@ class Model:
     stabilization : κ, the dimensionless zero-energy-mode stabilisation strength;
     fracture_threshold, crack_speed, propagation_history : (m,) per material [Pa],
     α [m/(Pa·s)], γ; bodies : the solids (for inside tests of crack nodes);
-    surfel_spacing : (b,) mean boundary surfel radius per body [m];
+    crack_spacing : (b,) spacing of crack nodes and radius of fracture surfels per body [m]:
+        the mean boundary surfel radius, or a third of the node spacing if that is larger;
     crack_samples : random points per step tested for crack initiation;
     fracture_interval : time steps per fracture update (the stage runs every this many
     steps with their summed Δt; see ``builder.fracture_interval``);
@@ -85,7 +86,7 @@ class Model:
     crack_speed: np.ndarray
     propagation_history: np.ndarray
     bodies: tuple[BodyGeometry, ...]
-    surfel_spacing: np.ndarray
+    crack_spacing: np.ndarray
     crack_samples: int = 0
     fracture_interval: int = 1
     contact_friction: float = 0.5

@@ -98,7 +98,7 @@ def _body_of(world, front: CrackFront) -> int:
 
 
 def _radius(world, front: CrackFront) -> float:
-    return float(world.model.surfel_spacing[_body_of(world, front)])
+    return float(world.model.crack_spacing[_body_of(world, front)])
 
 
 def all_cracks(world) -> CrackSet:
@@ -268,7 +268,7 @@ def _start_crack(world, site: Site, cracks: CrackSet, work: _StepWork,
     to its circle of crack nodes) and its front, split where it sticks out of the body."""
     model, nodes = world.model, world.nodes
     body = int(nodes.body[site.node])
-    spacing = float(model.surfel_spacing[body])
+    spacing = float(model.crack_spacing[body])
     radius = START_RADIUS * spacing if radius is None else radius
     count = max(3, int(np.ceil(2 * np.pi * radius / spacing)))
     crack = len(world.crack_surfaces)
@@ -313,7 +313,7 @@ def add_notch(world, body: int, center, normal, radius: float) -> None:
 def _fill_faces(world, surface: CrackSurface, sheet: int, body: int) -> None:
     """Surfel pairs on a pre-cut crack's faces (inside the body, on a grid of the surfel
     spacing), so a notch is closed like the boundary."""
-    spacing = float(world.model.surfel_spacing[body])
+    spacing = float(world.model.crack_spacing[body])
     geometry = world.model.bodies[body]
     points = []
     for tri in surface.triangles:
