@@ -313,3 +313,29 @@ def test_pierced_cube_rejects_tunnels_wider_than_its_cavity():
 
     with pytest.raises(GeometryError, match="tunnel < cavity"):
         pierced_cube(0.3, 0.2, 0.3)
+
+
+def test_mesh_boundary_queries_are_exact_and_agree_with_central_differences():
+    """On a mesh body the fracture stage's boundary normal and projection come from one exact
+    closest-point query: the normal equals the central-difference gradient of φ away from
+    edges, and projected points lie on the surface."""
+    from scipy.spatial.transform import Rotation
+
+    from phyxel.fracture.queries import boundary_gradient, project_to_boundary
+    from phyxel.geometry.mesh import MeshShape
+    from phyxel.model import BodyGeometry
+
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.1)
+    R = Rotation.from_euler("xyz", [30.0, -20.0, 10.0], degrees=True).as_matrix()
+    body = BodyGeometry(MeshShape(sphere.vertices, sphere.faces), R, np.array([0.3, 0.1, 0.0]))
+    rng = np.random.default_rng(5)
+    direction = rng.normal(size=(200, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    points = body.offset + direction * rng.uniform(0.05, 0.15, (200, 1))
+    exact = boundary_gradient(body, points, 1e-5)
+    differences = boundary_gradient(SimpleNamespace(signed_distance=body.signed_distance),
+                                    points, 1e-5)
+    agree = np.einsum("ij,ij->i", exact, differences)
+    assert np.median(agree) > 1.0 - 1e-9 and agree.min() > 0.9
+    surface = project_to_boundary(body, points, 1e-5)
+    np.testing.assert_allclose(body.signed_distance(surface), 0.0, atol=1e-12)

@@ -39,6 +39,26 @@ class BodyGeometry:
         local = (np.asarray(rest_points, float) - self.offset) @ self.rotation
         return self.shape.signed_distance(local)
 
+    @property
+    def exact_closest_point(self) -> bool:
+        """Whether :meth:`closest_point` is available (triangle meshes)."""
+        return hasattr(self.shape, "closest_point")
+
+    def closest_point(self, rest_points: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                              np.ndarray]:
+        """Signed distance (m,), closest surface point (m, 3) and outward unit normal of the
+        distance field there (m, 3), in rest space, from one exact query (meshes only)."""
+        local = (np.asarray(rest_points, float).reshape(-1, 3) - self.offset) @ self.rotation
+        distance, closest, face = self.shape.closest_point(local)
+        offset = local - closest
+        length = np.linalg.norm(offset, axis=1, keepdims=True)
+        # ∇φ = sign(φ)(p − c)/|p − c| off the surface; the face normal on it
+        on_surface = length[:, 0] <= 1e-12 * (1.0 + np.abs(local).max(initial=0.0))
+        normal = np.divide(offset * np.sign(distance)[:, None], length,
+                           out=np.zeros_like(offset), where=~on_surface[:, None])
+        normal[on_surface] = self.shape.face_normal[face[on_surface]]
+        return distance, closest @ self.rotation.T + self.offset, normal @ self.rotation.T
+
 
 @dataclass(frozen=True)
 class Model:

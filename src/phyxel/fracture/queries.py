@@ -19,8 +19,11 @@ __all__ = ["boundary_gradient", "project_to_boundary", "crack_crossings", "proje
 
 def boundary_gradient(geometry, points: np.ndarray, step: float) -> np.ndarray:
     """(m, 3) unit gradient of the body's signed distance (the outward normal near the
-    surface) by central differences of width ``step`` [m]."""
+    surface): exact from the closest point on a mesh, else by central differences of width
+    ``step`` [m]."""
     points = np.asarray(points, float).reshape(-1, 3)
+    if getattr(geometry, "exact_closest_point", False):
+        return geometry.closest_point(points)[2]
     grad = np.empty_like(points)
     for axis in range(3):
         offset = np.zeros(3)
@@ -33,7 +36,10 @@ def boundary_gradient(geometry, points: np.ndarray, step: float) -> np.ndarray:
 
 def project_to_boundary(geometry, points: np.ndarray, step: float,
                         iterations: int = 4) -> np.ndarray:
-    """Closest points on the body surface: x ← x − φ(x) ∇φ(x), a few Newton steps."""
+    """Closest points on the body surface: exact on a mesh, else x ← x − φ(x) ∇φ(x), a few
+    Newton steps."""
+    if getattr(geometry, "exact_closest_point", False):
+        return geometry.closest_point(points)[1]
     x = np.array(points, float).reshape(-1, 3)
     for _ in range(iterations):
         phi = geometry.signed_distance(x)
