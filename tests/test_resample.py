@@ -197,9 +197,69 @@ def test_a_plastic_bar_stretched_to_three_times_its_length_stays_whole_and_insid
     assert sim._world.rereferences >= 5
     assert np.isfinite(nodes.position).all() and np.isfinite(nodes.velocity).all()
     assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
-    assert nodes.count >= count
+    assert nodes.count > 1.5 * count  # the stretch opened gaps and nodes filled them
     assert sim.fragments().max() == 0  # still one piece
     boundary = sim.surfels.kind == 0
     x, n = sim.surfels.deformed()
     surface = PointSetShape(x[boundary], n[boundary], sim.surfels.radius[boundary])
     assert surface.signed_distance(nodes.position).max() < 0.25 * nodes.spacing.min()
+
+
+def _stretched_cube(stretch: float, extra: str = ""):
+    """The cube under a purely plastic, volume-keeping uniaxial stretch along x."""
+    text = CUBE.replace("poisson = 0.3", "poisson = 0.3\nrereference_strain = 0.1" + extra)
+    sim = Simulation(Scene.from_toml(text, base_dir="."))
+    F = np.diag([stretch, stretch ** -0.5, stretch ** -0.5])
+    nodes = sim.nodes
+    nodes.displacement[:] = nodes.rest_position @ (F - np.eye(3)).T
+    Ep = 0.5 * (F.T @ F - np.eye(3))
+    nodes.plastic_strain[:] = [Ep[0, 0], Ep[1, 1], Ep[2, 2], 0.0, 0.0, 0.0]
+    rng = np.random.default_rng(5)
+    nodes.velocity[:] = rng.normal(size=nodes.velocity.shape)
+    sim._update_forces()
+    return sim, F
+
+
+def test_a_stretch_gets_nodes_in_its_gaps_with_mass_and_momentum_kept():
+    sim, F = _stretched_cube(1.8)
+    nodes = sim.nodes
+    count, mass = nodes.count, nodes.mass.sum()
+    momentum = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    x = nodes.position.copy()
+    h = nodes.support_radius.copy()
+    assert rereference_stage(sim._world)
+    nodes = sim.nodes
+    assert nodes.count > count
+    assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
+    after = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    np.testing.assert_allclose(after, momentum, rtol=0, atol=1e-12 * np.abs(momentum).max())
+    np.testing.assert_allclose(nodes.position[:count], x, atol=1e-12)  # old nodes stay put
+    assert (nodes.support_radius[:count] <= h + 1e-15).all()           # fixed supports
+    # the new nodes lie inside the stretched box, and every node still sees a 3-D
+    # neighbourhood: no layer of nodes came apart from the next
+    half = 0.1 * np.diag(F)
+    assert (np.abs(nodes.rest_position[count:]) <= half + 1e-9).all()
+    assert (sim.neighborhood.rank == 3).all()
+    assert sim.fragments().max() == 0
+
+
+def test_hencky_norm_of_a_rotated_uniaxial_stretch():
+    from phyxel.integrate.constraints import rotation_matrix
+    from phyxel.mechanics.rereference import hencky_norm
+
+    lam = 2.5
+    F = rotation_matrix([0.3, -0.2, 0.9]) @ np.diag([lam, lam ** -0.5, lam ** -0.5])
+    np.testing.assert_allclose(hencky_norm(F[None]), [np.log(lam) * np.sqrt(1.5)], rtol=1e-12)
+
+
+def test_a_body_drawn_past_its_ductile_strain_loses_its_strength():
+    extra = "\nfracture_threshold = 1.0e9\nductile_strain = 0.5"
+    sim, _ = _stretched_cube(1.4, extra)  # true strain |ln U| = 1.5^0.5 ln 1.4 = 0.41
+    rereference(sim._world, [0])
+    assert np.isfinite(sim.nodes.threshold).all() and (sim.nodes.threshold > 0).all()
+    sim, F = _stretched_cube(1.6, extra)  # 0.58 > 0.5
+    count = sim.nodes.count
+    rereference(sim._world, [0])
+    drawn = sim.nodes.drawn_strain[:count]
+    np.testing.assert_allclose(drawn, np.log(1.6) * np.sqrt(1.5), rtol=1e-6)
+    assert (sim.nodes.threshold < 1.0).all()  # practically 0 Pa

@@ -224,6 +224,7 @@ def build_world(scene) -> World:
         resample_omega=scene.simulation.resample_omega,
         min_support_radius=_min_support_radius(scene, nodes),
         rereference_strain=np.array([m.rereference_strain for m in materials]),
+        ductile_strain=np.array([m.ductile_strain for m in materials]),
     )
     model = _with_control(scene, model, nodes, surfels)
     nodes.initial_omega[:] = nbr.omega()

@@ -60,7 +60,8 @@ class Model:
     textures, pre-scoring), None without any.
     resample_omega : Ω_min of dynamic resampling (§4), 0 = off; min_support_radius : (b,) the
     smallest support radius resampling gives a node of each body [m]; rereference_strain : (m,)
-    Green strain norm at which a body of each material re-references (inf = never, §5).
+    Green strain norm at which a body of each material re-references (inf = never, §5);
+    ductile_strain : (m,) accumulated Hencky strain norm at which it tears (inf = never).
     """
 
     name: str
@@ -95,6 +96,7 @@ class Model:
     resample_omega: float = 0.0
     min_support_radius: np.ndarray | None = None
     rereference_strain: np.ndarray | None = None
+    ductile_strain: np.ndarray | None = None
 
     @property
     def frame_time(self) -> float:

@@ -338,6 +338,17 @@ class Material(_Strict):
         "current shape as its new rest shape (highly plastic materials, Pauly et al. 2005, §5), "
         '> 0; inf (or "inf") = never. A body with cracks no longer re-references.',
     )
+    ductile_strain: Annotated[
+        float,
+        BeforeValidator(_infinity_word),
+        _Range(lo=0, lo_open=True, label="ductile strain"),
+    ] = Field(
+        math.inf,
+        allow_inf_nan=True,
+        description="Accumulated true (Hencky) strain norm that a re-referencing material "
+        "can be drawn to before it tears: where it is exceeded the fracture threshold drops to "
+        "0, so the next tensile stress starts a crack, > 0; inf (or \"inf\") = never.",
+    )
     color: Color = Field((0.75, 0.72, 0.68), description="Linear RGB albedo, each in [0, 1].")
 
     @property

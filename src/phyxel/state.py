@@ -85,6 +85,7 @@ class Nodes(_Columns):
         "score_normal": ((3,), np.float64),
         "origin": ((3,), np.float64),
         "initial_omega": ((), np.float64),
+        "drawn_strain": ((), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -124,6 +125,10 @@ class Nodes(_Columns):
     initial_omega = _column(
         "initial_omega", "(n,) float64, Ω_i of the initial sampling (its neighbour count); "
         "resampling holds a node to min(Ω_min, this), so it never rewrites the initial sampling"
+    )
+    drawn_strain = _column(
+        "drawn_strain", "(n,) float64, true (Hencky) strain norm |ln U| summed over the "
+        "re-references of the node's body: how far a highly plastic material has been drawn"
     )
 
     @property

@@ -98,6 +98,10 @@ def crack_speed(world, crack: int, material: int) -> float:
     return float(world.model.crack_speed[material])
 
 
+EXHAUSTED_THRESHOLD = 1.0e-3
+"""Fracture threshold [Pa] of material drawn past its ``ductile_strain`` (practically 0)."""
+
+
 def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
     """(k,) threshold [Pa] at every crack node of ``fronts`` (concatenated): the crack's own
     (painted) threshold, else the textured material threshold at the node. nearest : (k,)
@@ -105,6 +109,12 @@ def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
     nodes = world.nodes
     points = np.concatenate([f.nodes for f in fronts])
     out = threshold_at(world.model, points, nodes.body[nearest], nodes.material[nearest])
+    # hook for ductile tearing (mechanics/rereference.py, _ductile_limit): material drawn
+    # past its ductile strain has no strength left, for the fronts as for initiation
+    limit = world.model.ductile_strain
+    if limit is not None:
+        drawn = nodes.drawn_strain[nearest] > limit[nodes.material[nearest]]
+        out[drawn] = np.minimum(out[drawn], EXHAUSTED_THRESHOLD)
     start = 0
     for f in fronts:
         settings = world.crack_settings.get(f.crack)

@@ -6,11 +6,16 @@ when its Green strain grows past its material's ``rereference_strain``:
 
 * X ← x̄, the affine part of x = X + u about each node, u ← x − x̄ (zero for a smooth
   deformation; see ``_smooth_positions``), V ← V det F (the rest volume of the current
-  shape); velocities stay; supports grow to keep the neighbours (``_kept_support``);
+  shape); velocities stay; support radii stay (the paper's fixed supports), and every node
+  pair the flow stretched out of reach gets a node between its ends
+  (``sampling.stretch.fill_stretched_gaps``), so the body stays connected and its node count
+  grows as it is drawn out;
 * the plastic strain is absorbed by the new rest shape; the elastic strain is kept, pushed
   forward to the new frame, as a negative plastic strain: E_p ← −F⁻ᵀ (E − E_p) F⁻¹, so the
   stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
   of the current shape, whatever the plastic part);
+* the true strain of F is added to ``Nodes.drawn_strain``; past the material's
+  ``ductile_strain`` a node's fracture threshold drops to 0 (``_ductile_limit``);
 * neighbours are found anew in the new rest space (a KD-tree, see ``sampling.rebuild``), and
   moment matrices, shape functions and stabilisation follow; nodes that now see too few
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
@@ -30,14 +35,16 @@ import logging
 
 import numpy as np
 
+from phyxel.fracture.control import EXHAUSTED_THRESHOLD
 from phyxel.geometry.point_shape import PointSetShape
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import deform, point_gradient
 from phyxel.model import BodyGeometry
 from phyxel.sampling.rebuild import rebuild_derived
+from phyxel.sampling.stretch import fill_stretched_gaps
 from phyxel.state import SHEET_BOUNDARY
 
-__all__ = ["rereference_stage", "rereference", "strain_norm", "cracked_bodies"]
+__all__ = ["rereference_stage", "rereference", "strain_norm", "hencky_norm", "cracked_bodies"]
 
 log = logging.getLogger(__name__)
 
@@ -94,28 +101,6 @@ def rereference_stage(world) -> bool:
     return True
 
 
-SUPPORT_CAP = 4.0
-"""A re-referenced support radius grows to keep its neighbours up to this many local node
-spacings (about twice the sampler's radius); beyond, the node loses them and resampling
-fills the gap."""
-
-
-def _kept_support(world, rows: np.ndarray) -> np.ndarray:
-    """(len(rows),) support radii under which each node still reaches, in the new rest
-    shape, the neighbours it sees now (the support deforms with the material; without this a
-    stretched body would come apart at the re-reference), capped at SUPPORT_CAP spacings."""
-    nodes, nbr = world.nodes, world.neighborhood
-    x = nodes.position
-    source = nbr.sources()
-    live = nbr.transparency_weight > 0
-    length = np.zeros(len(source))
-    length[live] = np.linalg.norm(x[nbr.indices[live]] - x[source[live]], axis=1)
-    reach = np.zeros(nodes.count)
-    np.maximum.at(reach, source, length)
-    h = nodes.support_radius[rows]
-    return np.clip(1.01 * reach[rows], h, np.maximum(h, SUPPORT_CAP * nodes.spacing[rows]))
-
-
 def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
     """(n, 3) each node's position as its visible neighbours' first-order expansions place it,
     x̄_i = Σ_j ŵ_ij (x_j + F_j (X_i − X_j)) (ŵ the normalised transparency weights): the
@@ -137,6 +122,33 @@ def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
     for c in range(3):
         out[:, c] = np.bincount(source, weights=weight * guess[:, c], minlength=nodes.count)
     return np.where((total > 0)[:, None], out, x)
+
+
+def hencky_norm(F: np.ndarray) -> np.ndarray:
+    """(n,) |ln U| (Frobenius) of F = R U (F (n, 3, 3)): the true strain of the deformation."""
+    stretch2 = np.linalg.eigvalsh(np.einsum("nab,nac->nbc", F, F))
+    return np.sqrt(np.sum((0.5 * np.log(np.maximum(stretch2, 1e-300))) ** 2, axis=1))
+
+
+def _ductile_limit(world, rows: np.ndarray) -> None:
+    """Ductile fracture of a drawn-out plastic material. Its flow caps the stress near the
+    yield stress, so a stress threshold above it is never reached, and one below it would
+    break the material before it flows. Following O'Brien et al. 2002 (ductile fracture
+    as plasticity exhausting the material), a node drawn past its material's
+    ``ductile_strain`` (accumulated true strain) loses its strength: its fracture threshold
+    drops to practically 0 (``EXHAUSTED_THRESHOLD``, for the crack fronts too), and the next
+    tensile principal stress there starts a crack (§3, the usual stress criterion and
+    propagation). Nodes the constraints hold (and their neighbours, whose threshold is inf)
+    stay unbreakable."""
+    limit = world.model.ductile_strain
+    if limit is None:
+        return
+    nodes = world.nodes
+    exhausted = rows[(nodes.drawn_strain[rows] > limit[nodes.material[rows]])
+                     & np.isfinite(nodes.threshold[rows])]
+    if len(exhausted):
+        nodes.threshold[exhausted] = EXHAUSTED_THRESHOLD
+        log.info("%d nodes drawn past their ductile strain", len(exhausted))
 
 
 def rereference(world, bodies: list[int]) -> None:
@@ -166,7 +178,7 @@ def rereference(world, bodies: list[int]) -> None:
         surfels.rest_position[chosen] = x[chosen]
         surfels.rest_normal[chosen] = n[chosen]
         surfels.radius[chosen] *= np.maximum(stretch, 1.0)
-    nodes.support_radius[rows] = _kept_support(world, rows)
+    old_rest = nodes.rest_position.copy()
     smooth = _smooth_positions(world, G)[rows]
     x = nodes.rest_position[rows] + nodes.displacement[rows]
     free = nodes.constraint[rows] < 0
@@ -176,6 +188,8 @@ def rereference(world, bodies: list[int]) -> None:
     nodes.volume[rows] *= np.linalg.det(F)
     nodes.spacing[rows] *= np.cbrt(np.linalg.det(F))
     nodes.plastic_strain[rows] = -_voigt(pushed)
+    nodes.drawn_strain[rows] += hencky_norm(F)
+    _ductile_limit(world, rows)
     bodies_geometry = list(world.model.bodies)
     for b in bodies:
         boundary = np.flatnonzero((surfels.body == b) & (surfels.kind == SHEET_BOUNDARY))
@@ -185,6 +199,9 @@ def rereference(world, bodies: list[int]) -> None:
             bodies_geometry[b] = BodyGeometry(shape, np.eye(3), np.zeros(3))
     world.model = dataclasses.replace(world.model, bodies=tuple(bodies_geometry))
     touched = world.neighborhood.touched is not None
+    new = fill_stretched_gaps(world, old_rest, members)
+    members = np.concatenate([members, np.ones(len(new), bool)])
+    rows = np.concatenate([rows, new])
     rebuild_derived(world, members, surfel_rows=chosen)
     if touched:
         world.neighborhood.touched[rows] = True

@@ -32,7 +32,7 @@ from phyxel.mechanics import _kernels as mech
 from phyxel.mls._kernels import displacement_gradients as field_gradients
 from phyxel.sampling.rebuild import rebuild_derived
 
-__all__ = ["resample_stage", "resample", "deficient_nodes", "MAX_PASSES"]
+__all__ = ["resample_stage", "resample", "deficient_nodes", "inside_body", "MAX_PASSES"]
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +64,8 @@ def deficient_nodes(world, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rows[split], np.clip(counts, 1, math.ceil(omega_min))
 
 
-def _inside(world, points: np.ndarray, body: np.ndarray) -> np.ndarray:
+def inside_body(world, points: np.ndarray, body: np.ndarray) -> np.ndarray:
+    """(len(points),) bool: rest points inside the solid of their ``body`` (signed distance)."""
     inside = np.zeros(len(points), bool)
     for b in np.unique(body):
         rows = body == b
@@ -89,7 +90,7 @@ def _place(world, parents: np.ndarray, counts: np.ndarray, radius: np.ndarray,
     start = X[parents[owner]]
     points = start + reach[:, None] * direction
     body = nodes.body[parents[owner]]
-    ok = _inside(world, points, body)
+    ok = inside_body(world, points, body)
     cracks = CrackSet(world.crack_surfaces)
     if len(cracks) and ok.any():
         rows = np.flatnonzero(ok)
