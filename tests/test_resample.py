@@ -245,7 +245,7 @@ def test_a_stretch_gets_nodes_in_its_gaps_with_mass_and_momentum_kept():
 
 def test_hencky_norm_of_a_rotated_uniaxial_stretch():
     from phyxel.integrate.constraints import rotation_matrix
-    from phyxel.mechanics.rereference import hencky_norm
+    from phyxel.mechanics.ductile import hencky_norm
 
     lam = 2.5
     F = rotation_matrix([0.3, -0.2, 0.9]) @ np.diag([lam, lam ** -0.5, lam ** -0.5])
@@ -253,13 +253,24 @@ def test_hencky_norm_of_a_rotated_uniaxial_stretch():
 
 
 def test_a_body_drawn_past_its_ductile_strain_loses_its_strength():
-    extra = "\nfracture_threshold = 1.0e9\nductile_strain = 0.5"
+    from phyxel.mechanics.ductile import ductile_stage
+
+    extra = ("\nfracture_threshold = 1.0e9\nductile_strain = 0.5\nplastic_yield = 0.1"
+             "\nplastic_creep = 1.0")
     sim, _ = _stretched_cube(1.4, extra)  # true strain |ln U| = 1.5^0.5 ln 1.4 = 0.41
     rereference(sim._world, [0])
-    assert np.isfinite(sim.nodes.threshold).all() and (sim.nodes.threshold > 0).all()
-    sim, F = _stretched_cube(1.6, extra)  # 0.58 > 0.5
+    sim._update_forces()
+    ductile_stage(sim._world)
+    assert (sim.nodes.threshold == 1.0e9).all()
+    sim, F = _stretched_cube(1.6, extra)  # 0.58 > 0.5, before and after a re-reference
+    ductile_stage(sim._world)
+    assert (sim.nodes.threshold == 1.0e5 * 0.1).all()  # its yield stress E × yield
+    sim, F = _stretched_cube(1.6, extra)
     count = sim.nodes.count
     rereference(sim._world, [0])
+    sim._update_forces()
     drawn = sim.nodes.drawn_strain[:count]
     np.testing.assert_allclose(drawn, np.log(1.6) * np.sqrt(1.5), rtol=1e-6)
-    assert (sim.nodes.threshold < 1.0).all()  # practically 0 Pa
+    assert (sim.nodes.threshold == 1.0e9).all()
+    ductile_stage(sim._world)
+    assert (sim.nodes.threshold == 1.0e5 * 0.1).all()

@@ -20,6 +20,7 @@ import numpy as np
 
 from phyxel.fracture.painted import PaintedSamples
 from phyxel.fracture.prescoring import scored_stress
+from phyxel.mechanics.ductile import drawn_past_limit, exhausted_threshold
 
 __all__ = ["FractureControl", "CrackSettings", "threshold_at", "node_thresholds",
            "fracture_stress", "crack_history", "crack_speed", "front_thresholds", "register_crack"]
@@ -98,10 +99,6 @@ def crack_speed(world, crack: int, material: int) -> float:
     return float(world.model.crack_speed[material])
 
 
-EXHAUSTED_THRESHOLD = 1.0e-3
-"""Fracture threshold [Pa] of material drawn past its ``ductile_strain`` (practically 0)."""
-
-
 def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
     """(k,) threshold [Pa] at every crack node of ``fronts`` (concatenated): the crack's own
     (painted) threshold, else the textured material threshold at the node. nearest : (k,)
@@ -109,12 +106,11 @@ def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
     nodes = world.nodes
     points = np.concatenate([f.nodes for f in fronts])
     out = threshold_at(world.model, points, nodes.body[nearest], nodes.material[nearest])
-    # hook for ductile tearing (mechanics/rereference.py, _ductile_limit): material drawn
-    # past its ductile strain has no strength left, for the fronts as for initiation
-    limit = world.model.ductile_strain
-    if limit is not None:
-        drawn = nodes.drawn_strain[nearest] > limit[nodes.material[nearest]]
-        out[drawn] = np.minimum(out[drawn], EXHAUSTED_THRESHOLD)
+    # hook for ductile tearing (mechanics/ductile.py): material drawn past its ductile
+    # strain has no strength left, for the fronts as for initiation
+    drawn = drawn_past_limit(world, nearest)
+    out[drawn] = np.minimum(out[drawn], exhausted_threshold(world.model.material_params,
+                                                            nodes.material[nearest[drawn]]))
     start = 0
     for f in fronts:
         settings = world.crack_settings.get(f.crack)

@@ -15,7 +15,7 @@ when its Green strain grows past its material's ``rereference_strain``:
   stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
   of the current shape, whatever the plastic part);
 * the true strain of F is added to ``Nodes.drawn_strain``; past the material's
-  ``ductile_strain`` a node's fracture threshold drops to 0 (``_ductile_limit``);
+  ``ductile_strain`` a node's fracture threshold drops to 0 (``mechanics.ductile``);
 * neighbours are found anew in the new rest space (a KD-tree, see ``sampling.rebuild``), and
   moment matrices, shape functions and stabilisation follow; nodes that now see too few
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
@@ -35,8 +35,8 @@ import logging
 
 import numpy as np
 
-from phyxel.fracture.control import EXHAUSTED_THRESHOLD
 from phyxel.geometry.point_shape import PointSetShape
+from phyxel.mechanics.ductile import ductile_stage, hencky_norm
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import deform, point_gradient
 from phyxel.model import BodyGeometry
@@ -44,7 +44,7 @@ from phyxel.sampling.rebuild import rebuild_derived
 from phyxel.sampling.stretch import fill_stretched_gaps
 from phyxel.state import SHEET_BOUNDARY
 
-__all__ = ["rereference_stage", "rereference", "strain_norm", "hencky_norm", "cracked_bodies"]
+__all__ = ["rereference_stage", "rereference", "strain_norm", "cracked_bodies"]
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +81,9 @@ def cracked_bodies(world) -> set[int]:
 
 def rereference_stage(world) -> bool:
     """Re-reference every uncracked body whose largest Green strain norm exceeds its
-    material's ``rereference_strain``. Returns True if any body did."""
+    material's ``rereference_strain``. Returns True if any body did. Nodes drawn past their
+    ductile strain lose their strength first (``mechanics.ductile``)."""
+    ductile_stage(world)
     bound = world.model.rereference_strain
     if bound is None or not np.isfinite(bound).any():
         return False
@@ -124,33 +126,6 @@ def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
     return np.where((total > 0)[:, None], out, x)
 
 
-def hencky_norm(F: np.ndarray) -> np.ndarray:
-    """(n,) |ln U| (Frobenius) of F = R U (F (n, 3, 3)): the true strain of the deformation."""
-    stretch2 = np.linalg.eigvalsh(np.einsum("nab,nac->nbc", F, F))
-    return np.sqrt(np.sum((0.5 * np.log(np.maximum(stretch2, 1e-300))) ** 2, axis=1))
-
-
-def _ductile_limit(world, rows: np.ndarray) -> None:
-    """Ductile fracture of a drawn-out plastic material. Its flow caps the stress near the
-    yield stress, so a stress threshold above it is never reached, and one below it would
-    break the material before it flows. Following O'Brien et al. 2002 (ductile fracture
-    as plasticity exhausting the material), a node drawn past its material's
-    ``ductile_strain`` (accumulated true strain) loses its strength: its fracture threshold
-    drops to practically 0 (``EXHAUSTED_THRESHOLD``, for the crack fronts too), and the next
-    tensile principal stress there starts a crack (§3, the usual stress criterion and
-    propagation). Nodes the constraints hold (and their neighbours, whose threshold is inf)
-    stay unbreakable."""
-    limit = world.model.ductile_strain
-    if limit is None:
-        return
-    nodes = world.nodes
-    exhausted = rows[(nodes.drawn_strain[rows] > limit[nodes.material[rows]])
-                     & np.isfinite(nodes.threshold[rows])]
-    if len(exhausted):
-        nodes.threshold[exhausted] = EXHAUSTED_THRESHOLD
-        log.info("%d nodes drawn past their ductile strain", len(exhausted))
-
-
 def rereference(world, bodies: list[int]) -> None:
     """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
     nodes, surfels = world.nodes, world.surfels
@@ -189,7 +164,6 @@ def rereference(world, bodies: list[int]) -> None:
     nodes.spacing[rows] *= np.cbrt(np.linalg.det(F))
     nodes.plastic_strain[rows] = -_voigt(pushed)
     nodes.drawn_strain[rows] += hencky_norm(F)
-    _ductile_limit(world, rows)
     bodies_geometry = list(world.model.bodies)
     for b in bodies:
         boundary = np.flatnonzero((surfels.body == b) & (surfels.kind == SHEET_BOUNDARY))

@@ -161,8 +161,13 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     if len(cracks) and new_pair.any():
         test = np.zeros(len(rows), bool)
         test[sub_source[new_pair]] = True
+        # each probe's segments are no longer than its farthest node: a tight reach keeps
+        # the crack triangle candidates local (one large support must not widen them all)
+        reach = np.zeros(len(rows))
+        np.maximum.at(reach, sub_source,
+                      np.linalg.norm(X[sub.indices] - probe[sub_source], axis=1))
         cut_pairs(cracks, sub.offsets, sub.indices, probe, X, h[sub.indices],
-                  np.full(len(rows), float(h.max())), sub.raw, cut, test)
+                  reach * (1 + 1e-9), sub.raw, cut, test)
     normalise(sub, np.arange(len(rows)))
     offsets, arrays, source = splice_rows(
         embedding.offsets, rows, sub.offsets,
