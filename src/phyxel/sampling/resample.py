@@ -237,22 +237,11 @@ def keep_stable(world, measure: bool = False) -> None:
     log.info("resampling: time step now %.3g s (%d per frame)", world.model.time_step, substeps)
 
 
-BATCH_STEPS = 0
-"""Resample at most once every this many steps (0: once per frame, at its last step): the
-nodes the cracks touched in between are checked together, so one graph and embedding
-rebuild serves many crack updates (each rebuild costs a KD-tree and the crack tests of the
-new pairs). Until then a starved node is held by the rank < 3 rule and the stiffness cap."""
-
-
 def resample_stage(world) -> bool:
     """The resample stage of a step (§4, Fig. 8): check the nodes whose shape functions the
-    cracks (or a re-reference) changed since the last check, once per BATCH_STEPS steps.
-    Returns True if nodes were added."""
-    model = world.model
-    if model.resample_omega <= 0:
-        return False
-    every = BATCH_STEPS if BATCH_STEPS > 0 else model.substeps
-    if world.step_count % every != 0:
+    cracks (or a re-reference) changed since the last check. Returns True if nodes were
+    added."""
+    if world.model.resample_omega <= 0:
         return False
     nbr = world.neighborhood
     if nbr.touched is None:
