@@ -54,14 +54,18 @@ def drawn_past_limit(world, rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def ductile_stage(world) -> None:
-    """Lower the fracture threshold of the breakable nodes drawn past their ductile strain."""
+def ductile_stage(world, cracked: set[int] = frozenset()) -> None:
+    """Lower the fracture threshold of the breakable nodes drawn past their ductile strain,
+    in the bodies not yet ``cracked``: once a body tears, its fronts carry the tear on (the
+    fronts see the exhausted material through ``drawn_past_limit``), and no new crack starts
+    wherever the rest of the drawn-out strand passes the limit a moment later."""
     limit = world.model.ductile_strain
     if limit is None or not np.isfinite(limit).any():
         return
     nodes = world.nodes
     lowered = exhausted_threshold(world.model.material_params, nodes.material)
     rows = np.flatnonzero(np.isfinite(nodes.threshold) & (nodes.threshold > lowered)
-                          & np.isfinite(limit[nodes.material]))
+                          & np.isfinite(limit[nodes.material])
+                          & ~np.isin(nodes.body, list(cracked)))
     exhausted = rows[drawn_past_limit(world, rows)]
     nodes.threshold[exhausted] = lowered[exhausted]

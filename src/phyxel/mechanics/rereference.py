@@ -83,7 +83,7 @@ def rereference_stage(world) -> bool:
     """Re-reference every uncracked body whose largest Green strain norm exceeds its
     material's ``rereference_strain``. Returns True if any body did. Nodes drawn past their
     ductile strain lose their strength first (``mechanics.ductile``)."""
-    ductile_stage(world)
+    ductile_stage(world, cracked_bodies(world))
     bound = world.model.rereference_strain
     if bound is None or not np.isfinite(bound).any():
         return False
