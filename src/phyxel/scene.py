@@ -347,7 +347,8 @@ class Material(_Strict):
         allow_inf_nan=True,
         description="Accumulated true (Hencky) strain norm that a re-referencing material "
         "can be drawn to before it tears: where it is exceeded the fracture threshold drops to "
-        "0, so the next tensile stress starts a crack, > 0; inf (or \"inf\") = never.",
+        "the yield stress young × plastic_yield, so the drawing stress starts a crack, > 0; "
+        'inf (or "inf") = never.',
     )
     color: Color = Field((0.75, 0.72, 0.68), description="Linear RGB albedo, each in [0, 1].")
 

@@ -15,7 +15,8 @@ when its Green strain grows past its material's ``rereference_strain``:
   stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
   of the current shape, whatever the plastic part);
 * the true strain of F is added to ``Nodes.drawn_strain``; past the material's
-  ``ductile_strain`` a node's fracture threshold drops to 0 (``mechanics.ductile``);
+  ``ductile_strain`` a node's fracture threshold drops to its yield stress
+  (``mechanics.ductile``);
 * neighbours are found anew in the new rest space (a KD-tree, see ``sampling.rebuild``), and
   moment matrices, shape functions and stabilisation follow; nodes that now see too few
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
