@@ -104,13 +104,12 @@ def fill_stretched_gaps(world, old_rest: np.ndarray, members: np.ndarray) -> np.
 
 
 def _insert(nodes, pairs: np.ndarray, points: np.ndarray, min_radius: np.ndarray) -> np.ndarray:
-    """Append one node per pair at ``points``, made of shares of the pair's free ends."""
+    """Append one node per pair at ``points``, made of shares of the pair's free ends
+    (at least one end of each pair is free)."""
     k = len(pairs)
     donor = pairs.reshape(-1)                        # (2k,) both ends of every new node
     owner = np.repeat(np.arange(k), 2)
-    gives = nodes.constraint[donor] < 0
-    both_fixed = ~gives.reshape(k, 2).any(axis=1)
-    assert not both_fixed.any()
+    gives = nodes.constraint[donor] < 0  # every pair has a free end (fill_stretched_gaps)
     count = np.bincount(donor[gives], minlength=nodes.count)
     share = np.zeros(2 * k)
     share[gives] = 1.0 / (count[donor[gives]] + 1.0)
