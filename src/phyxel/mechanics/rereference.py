@@ -6,11 +6,17 @@ when its Green strain grows past its material's ``rereference_strain``:
 
 * X ← x̄, the affine part of x = X + u about each node, u ← x − x̄ (zero for a smooth
   deformation; see ``_smooth_positions``), V ← V det F (the rest volume of the current
-  shape); velocities stay; supports grow to keep the neighbours (``_kept_support``);
+  shape); velocities stay; support radii stay (the paper's fixed supports), and every node
+  pair the flow stretched out of reach gets a node between its ends
+  (``sampling.stretch.fill_stretched_gaps``), so the body stays connected and its node count
+  grows as it is drawn out;
 * the plastic strain is absorbed by the new rest shape; the elastic strain is kept, pushed
   forward to the new frame, as a negative plastic strain: E_p ← −F⁻ᵀ (E − E_p) F⁻¹, so the
   stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
   of the current shape, whatever the plastic part);
+* the true strain of F is added to ``Nodes.drawn_strain``; past the material's
+  ``ductile_strain`` a node's fracture threshold drops to its yield stress
+  (``mechanics.ductile``);
 * neighbours are found anew in the new rest space (a KD-tree, see ``sampling.rebuild``), and
   moment matrices, shape functions and stabilisation follow; nodes that now see too few
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
@@ -31,10 +37,12 @@ import logging
 import numpy as np
 
 from phyxel.geometry.point_shape import PointSetShape
+from phyxel.mechanics.ductile import ductile_stage, hencky_norm
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import deform, point_gradient
 from phyxel.model import BodyGeometry
 from phyxel.sampling.rebuild import rebuild_derived
+from phyxel.sampling.stretch import fill_stretched_gaps
 from phyxel.state import SHEET_BOUNDARY
 
 __all__ = ["rereference_stage", "rereference", "strain_norm", "cracked_bodies"]
@@ -74,7 +82,9 @@ def cracked_bodies(world) -> set[int]:
 
 def rereference_stage(world) -> bool:
     """Re-reference every uncracked body whose largest Green strain norm exceeds its
-    material's ``rereference_strain``. Returns True if any body did."""
+    material's ``rereference_strain``. Returns True if any body did. Nodes drawn past their
+    ductile strain lose their strength first (``mechanics.ductile``)."""
+    ductile_stage(world, cracked_bodies(world))
     bound = world.model.rereference_strain
     if bound is None or not np.isfinite(bound).any():
         return False
@@ -92,28 +102,6 @@ def rereference_stage(world) -> bool:
         return False
     rereference(world, bodies)
     return True
-
-
-SUPPORT_CAP = 4.0
-"""A re-referenced support radius grows to keep its neighbours up to this many local node
-spacings (about twice the sampler's radius); beyond, the node loses them and resampling
-fills the gap."""
-
-
-def _kept_support(world, rows: np.ndarray) -> np.ndarray:
-    """(len(rows),) support radii under which each node still reaches, in the new rest
-    shape, the neighbours it sees now (the support deforms with the material; without this a
-    stretched body would come apart at the re-reference), capped at SUPPORT_CAP spacings."""
-    nodes, nbr = world.nodes, world.neighborhood
-    x = nodes.position
-    source = nbr.sources()
-    live = nbr.transparency_weight > 0
-    length = np.zeros(len(source))
-    length[live] = np.linalg.norm(x[nbr.indices[live]] - x[source[live]], axis=1)
-    reach = np.zeros(nodes.count)
-    np.maximum.at(reach, source, length)
-    h = nodes.support_radius[rows]
-    return np.clip(1.01 * reach[rows], h, np.maximum(h, SUPPORT_CAP * nodes.spacing[rows]))
 
 
 def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
@@ -166,7 +154,7 @@ def rereference(world, bodies: list[int]) -> None:
         surfels.rest_position[chosen] = x[chosen]
         surfels.rest_normal[chosen] = n[chosen]
         surfels.radius[chosen] *= np.maximum(stretch, 1.0)
-    nodes.support_radius[rows] = _kept_support(world, rows)
+    old_rest = nodes.rest_position.copy()
     smooth = _smooth_positions(world, G)[rows]
     x = nodes.rest_position[rows] + nodes.displacement[rows]
     free = nodes.constraint[rows] < 0
@@ -176,6 +164,7 @@ def rereference(world, bodies: list[int]) -> None:
     nodes.volume[rows] *= np.linalg.det(F)
     nodes.spacing[rows] *= np.cbrt(np.linalg.det(F))
     nodes.plastic_strain[rows] = -_voigt(pushed)
+    nodes.drawn_strain[rows] += hencky_norm(F)
     bodies_geometry = list(world.model.bodies)
     for b in bodies:
         boundary = np.flatnonzero((surfels.body == b) & (surfels.kind == SHEET_BOUNDARY))
@@ -185,6 +174,9 @@ def rereference(world, bodies: list[int]) -> None:
             bodies_geometry[b] = BodyGeometry(shape, np.eye(3), np.zeros(3))
     world.model = dataclasses.replace(world.model, bodies=tuple(bodies_geometry))
     touched = world.neighborhood.touched is not None
+    new = fill_stretched_gaps(world, old_rest, members)
+    members = np.concatenate([members, np.ones(len(new), bool)])
+    rows = np.concatenate([rows, new])
     rebuild_derived(world, members, surfel_rows=chosen)
     if touched:
         world.neighborhood.touched[rows] = True
