@@ -141,6 +141,66 @@ def test_pov_file_has_clipped_discs_ground_and_lights(run_dir, tmp_path):
     assert text.count("light_source") == len(setup.lights) and "normal { bumps" in text
 
 
+OBSTACLES = """
+[[obstacles]]
+kind = "sphere"
+center = [-0.45, 0.3, 0.0]
+radius = 0.08
+velocity = [0.9, 0.0, 0.0]
+[[obstacles]]
+kind = "box"
+center = [0.0, 0.62, 0.0]
+size = [0.3, 0.06, 0.1]
+[[obstacles]]
+kind = "plane"
+point = [0.0, 0.0, 5.0]
+normal = [0.0, 0.0, -1.0]
+"""
+
+
+def _obstacle_scene() -> tuple:
+    from phyxel.render.obstacles import obstacle_shapes
+
+    scene = Scene.from_toml(SCENE.replace("[render]", OBSTACLES + "[render]\n"
+                                          "camera = { position = [0.0, 0.3, 2.0], "
+                                          "look_at = [0.0, 0.3, 0.0], fov = 40.0 }"))
+    frame = splat_frame(Simulation(scene))
+    return scene, frame, RenderSetup.from_scene(scene, frame), obstacle_shapes(scene, 1.0,
+                                                                           ground=False)
+
+
+def test_pov_file_has_the_obstacles_where_they_are_at_the_frame(tmp_path):
+    """Spheres (moved by v t), boxes and planes other than the ground are POV-Ray
+    primitives; the ground plane is written once."""
+    scene, frame, setup, shapes = _obstacle_scene()
+    albedo = np.full((frame.count, 3), 0.5)
+    text = povray.write_pov(tmp_path / "f.pov", frame, albedo, setup, shapes).read_text()
+    assert "sphere { <0.45, 0.3, 0>, 0.08 texture" in text
+    assert "box { <-0.15, 0.59, -0.05>, <0.15, 0.65, 0.05> texture" in text
+    assert "plane { <0, 0, -1>, -5 texture" in text
+    assert text.count("plane { <0, 1, 0>, 0 ") == 1  # the ground, not again as an obstacle
+    assert text.count("{") == text.count("}")
+
+
+@pytest.mark.skipif(povray.executable() is None, reason="povray is not installed")
+def test_povray_draws_the_obstacles_at_the_frame(tmp_path):
+    """POV-Ray parses the obstacles; the sphere shows where it has moved to at t = 1 s and
+    not where it started, the box where it is."""
+    from dataclasses import replace
+
+    scene, frame, base, shapes = _obstacle_scene()
+    setup = replace(base, ground=None, look=replace(base.look, background=(0.0, 0.0, 0.0)))
+    albedo = np.full((frame.count, 3), 0.5)
+    pov = povray.write_pov(tmp_path / "f.pov", frame, albedo, setup, shapes)
+    png = povray.render_pov(pov, tmp_path / "f.png", 64, 48, antialias=False)
+    lit = read_png(png).max(axis=-1) > 10
+    (now, start, box), _ = setup.view.project([[0.45, 0.3, 0.0], [-0.45, 0.3, 0.0],
+                                               [0.0, 0.62, 0.0]])
+    for point, expected in ((now, True), (start, False), (box, True)):
+        column, row = np.round(point).astype(int)
+        assert lit[row, column] == expected
+
+
 @pytest.mark.skipif(povray.executable() is None, reason="povray is not installed")
 def test_povray_renders_the_same_silhouette(run_dir, tmp_path):
     """POV-Ray parses and renders the exported frame; its object mask matches the built-in

@@ -1,14 +1,17 @@
-"""Moving and static obstacles (spheres, boxes) as splats, so renders show a projectile or a
-press where its prescribed motion puts it at a frame (the ground plane is drawn by the
-shader itself)."""
+"""Moving and static obstacles where their prescribed motion puts them at a frame: as splats
+for the built-in renderer (spheres, boxes; the ground plane is drawn by the shader itself),
+and as shapes (planes too) for the POV-Ray export, so renders show a projectile or a press."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from phyxel.render.splat_frame import SplatFrame
 
-__all__ = ["OBSTACLE_COLOR", "obstacle_splats", "with_obstacles"]
+__all__ = ["OBSTACLE_COLOR", "ObstacleShape", "obstacle_shapes", "obstacle_splats",
+           "with_obstacles"]
 
 OBSTACLE_COLOR = (0.35, 0.37, 0.42)
 """Linear RGB of obstacles in renders."""
@@ -46,19 +49,50 @@ def _box(center, half, spacing: float) -> tuple[np.ndarray, np.ndarray, float]:
     return np.asarray(center) + np.concatenate(points), np.concatenate(normals), 0.75 * spacing
 
 
+@dataclass(frozen=True)
+class ObstacleShape:
+    """One obstacle at a given time: ``kind`` "plane" (``point`` on it, unit ``normal`` into
+    free space), "sphere" (``point`` the centre, ``radius``) or "box" (``point`` the centre,
+    ``half`` the half edge lengths)."""
+
+    kind: str
+    point: np.ndarray
+    normal: np.ndarray | None = None
+    radius: float = 0.0
+    half: np.ndarray | None = None
+
+
+def obstacle_shapes(scene, time: float, ground: bool = True) -> list[ObstacleShape]:
+    """The scene's obstacles where their prescribed motion puts them at ``time`` [s];
+    without the first plane (the one the renderers draw as the ground, or not at all with
+    ``render.ground = false``) if ``ground`` is False."""
+    from phyxel.contact.obstacles import ObstacleSet
+
+    geometry, _ = ObstacleSet.from_scene(scene.obstacles).at(time)
+    planes = [o for o, obstacle in enumerate(scene.obstacles) if obstacle.kind == "plane"]
+    shapes = []
+    for o, obstacle in enumerate(scene.obstacles):
+        row = geometry[o]
+        if not ground and planes and o == planes[0]:
+            continue
+        if obstacle.kind == "plane":
+            shapes.append(ObstacleShape("plane", row[:3].copy(), normal=row[3:6].copy()))
+        elif obstacle.kind == "sphere":
+            shapes.append(ObstacleShape("sphere", row[:3].copy(), radius=float(row[6])))
+        else:
+            shapes.append(ObstacleShape("box", row[:3].copy(), half=row[3:6].copy()))
+    return shapes
+
+
 def obstacle_splats(scene, time: float, spacing: float) -> SplatFrame | None:
     """The scene's sphere and box obstacles at ``time`` [s] as splats about ``spacing`` [m]
     apart (None if there are none)."""
-    from phyxel.contact.obstacles import ObstacleSet
-
-    table = ObstacleSet.from_scene(scene.obstacles)
-    geometry, _ = table.at(time)
     parts = []
-    for o, obstacle in enumerate(scene.obstacles):
-        if obstacle.kind == "sphere":
-            parts.append(_sphere(geometry[o, :3], float(geometry[o, 6]), spacing))
-        elif obstacle.kind == "box":
-            parts.append(_box(geometry[o, :3], geometry[o, 3:6], spacing))
+    for shape in obstacle_shapes(scene, time):
+        if shape.kind == "sphere":
+            parts.append(_sphere(shape.point, shape.radius, spacing))
+        elif shape.kind == "box":
+            parts.append(_box(shape.point, shape.half, spacing))
     if not parts:
         return None
     position = np.concatenate([p for p, _, _ in parts])

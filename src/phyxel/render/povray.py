@@ -6,8 +6,10 @@ Each splat is the unit ``disc`` mapped by ``matrix <U, V, n, c>`` to its ellipse
 own coordinates, carried by the same matrix (Wicke et al. 2004 clipping, as in the built-in
 renderer). Splats are grouped in one ``union`` per sheet colour and kind, whose texture sits
 in world space, so the ``normal { bumps }`` noise of fracture faces is continuous across
-discs. The paper's images were made with POV-Ray (Pauly et al. 2005, §6), extended to ray-trace
-point-set surfaces; here discs are flat, so curved surfaces look finely faceted up close.
+discs. Obstacles (planes other than the ground, spheres, boxes) are POV-Ray primitives with a
+plain grey material, where their prescribed motion puts them at the frame. The paper's
+images were made with POV-Ray (Pauly et al. 2005, §6), extended to ray-trace point-set
+surfaces; here discs are flat, so curved surfaces look finely faceted up close.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from phyxel.render.obstacles import OBSTACLE_COLOR
 from phyxel.render.splat_frame import SplatFrame
 
 __all__ = ["MISSING", "executable", "write_pov", "render_pov"]
@@ -51,10 +54,26 @@ def _texture(color, kind: int, setup) -> str:
             f" roughness {1.0 / look.boundary_shininess:.4g} }} }}")
 
 
-def write_pov(path: str | Path, frame: SplatFrame, albedo: np.ndarray, setup) -> Path:
-    """Write ``frame`` with per-splat linear RGB ``albedo`` (k, 3) and a
-    :class:`~phyxel.render.run.RenderSetup` (camera, lights, ground, look) as a POV-Ray
-    3.7 scene."""
+def _obstacle(shape, setup) -> str:
+    """A POV-Ray primitive of an :class:`~phyxel.render.obstacles.ObstacleShape`."""
+    texture = (f"texture {{ pigment {{ color rgb {_vec(OBSTACLE_COLOR)} }} finish {{ ambient "
+               f"rgb {_vec(setup.look.ambient_sky)} diffuse 0.9 specular 0.3 roughness 0.05 }} }}")
+    if shape.kind == "plane":
+        # POV-Ray's plane is the solid half-space below the normal, like the obstacle's
+        normal = np.asarray(shape.normal, float)
+        return f"plane {{ {_vec(normal)}, {float(np.dot(normal, shape.point)):.6g} {texture} }}"
+    if shape.kind == "sphere":
+        return f"sphere {{ {_vec(shape.point)}, {shape.radius:.6g} {texture} }}"
+    low, high = shape.point - shape.half, shape.point + shape.half
+    return f"box {{ {_vec(low)}, {_vec(high)} {texture} }}"
+
+
+def write_pov(path: str | Path, frame: SplatFrame, albedo: np.ndarray, setup,
+              obstacles=()) -> Path:
+    """Write ``frame`` with per-splat linear RGB ``albedo`` (k, 3), a
+    :class:`~phyxel.render.run.RenderSetup` (camera, lights, ground, look) and the
+    ``obstacles`` at the frame (:func:`~phyxel.render.obstacles.obstacle_shapes` without the
+    ground, which ``setup`` draws) as a POV-Ray 3.7 scene."""
     view = setup.view
     aspect = view.width / view.height
     eye = view.origin
@@ -84,6 +103,7 @@ def write_pov(path: str | Path, frame: SplatFrame, albedo: np.ndarray, setup) ->
             f"plane {{ {_vec(g.normal)}, {distance:.6g} texture {{ pigment {{ color rgb "
             f"{_vec(g.color)} }} finish {{ ambient rgb {_vec(setup.look.ambient_sky)} "
             "diffuse 1.0 } } }")
+    lines.extend(_obstacle(shape, setup) for shape in obstacles)
     normal = np.cross(frame.axis_u, frame.axis_v)
     area = np.linalg.norm(normal, axis=1)
     good = area > 1e-12 * np.maximum(np.einsum("ka,ka->k", frame.axis_u, frame.axis_u), 1e-300)

@@ -200,6 +200,7 @@ def render_run(path: str | Path, frames: str | range | None = None, engine: str 
     then ``animation.mp4``; returns the PNG paths. ``frames``: see :func:`parse_frames`;
     ``progress`` is called with each frame number when done."""
     from phyxel.render import povray
+    from phyxel.render.obstacles import obstacle_shapes
     from phyxel.render.video import write_video
 
     if engine not in ENGINES:
@@ -219,7 +220,8 @@ def render_run(path: str | Path, frames: str | range | None = None, engine: str 
         else:
             splats = run.frame(frame)
             pov = out_dir / f"{frame:04d}.pov"
-            povray.write_pov(pov, splats, run.albedo(splats), setup)
+            povray.write_pov(pov, splats, run.albedo(splats), setup,
+                             obstacle_shapes(run.scene, frame / run.fps, ground=False))
             povray.render_pov(pov, png, setup.view.width, setup.view.height)
         written.append(png)
         if progress:
