@@ -255,15 +255,16 @@ def _patch_contact(self_distance: float, overlap: float):
     active = candidates.copy()
     reach = 1.5 * spacing
     cells = np.zeros((m, 3), np.int64)
-    offsets = np.zeros(2 * m + 2, np.int64)
+    table = _kernels.hash_table_size(m)
+    offsets = np.zeros(table + 1, np.int64)
     entries = np.zeros(m, np.int64)
-    _kernels.build_hash(position, active, reach, 2 * m + 1, cells, offsets, entries)
+    _kernels.build_hash(position, active, reach, table, cells, offsets, entries)
     partner, force = np.zeros(m, np.int64), np.zeros((m, 3))
     k = 1e4
     _kernels.pair_contacts(active, candidates, position, normal, plane_depth,
                            np.zeros(m, np.int32), rest, self_distance, np.zeros((m, 3)),
                            np.ones(m), np.full(m, spacing), reach, cells, offsets, entries,
-                           2 * m + 1, k, 0.0, 0.5, 1e-3, partner, force)
+                           table, k, 0.0, 0.5, 1e-3, partner, force)
     total = np.zeros((m, 3))
     _kernels.scatter_pairs(active, candidates, partner, force, total)
     return partner, force, total, k
@@ -303,3 +304,30 @@ def test_single_node_rigid_fragment_flies_on_a_parabola():
     np.testing.assert_allclose(v[0], v0 + g * t, atol=1e-12)
     np.testing.assert_allclose(u[0], v0 * t + 0.5 * g * t * t, atol=1e-12)
     assert (v[1] == 0).all() and (u[1] == 0).all()
+
+
+def test_a_node_cut_out_alone_is_not_a_contact_node():
+    """Three cuts around a corner node of a block leave it a one-node part (dust): it has no
+    surface of its own, so it takes no part in part–part contact (the block would read it
+    as deep inside itself and fire it off); the block's nodes next to the cuts do."""
+    from phyxel.contact.topology import current_topology
+
+    scene = _scene([{"shape": '{ kind = "box", size = [0.12, 0.12, 0.12] }',
+                     "position": (0.0, 0.5, 0.0)}])
+    sim = Simulation(scene)
+    X = sim.nodes.rest_position
+    corner = int(np.argmin(X.sum(axis=1)))
+    others = np.delete(np.arange(sim.nodes.count), corner)
+    for axis in range(3):  # halfway between the corner node and the next layer
+        nearest = np.min(X[others, axis][X[others, axis] > X[corner, axis] + 1e-9])
+        point = X[corner].copy()
+        point[axis] = 0.5 * (X[corner, axis] + nearest)
+        normal = np.zeros(3)
+        normal[axis] = 1.0
+        sim.add_crack_surface(planar_cut(point, normal, 0.04))
+    labels = sim.fragments()
+    assert (labels == labels[corner]).sum() == 1  # the corner node is alone
+    top = current_topology(sim._world)
+    assert top.part_count >= 2
+    assert corner not in top.candidates
+    assert np.isin(np.flatnonzero(labels != labels[corner]), top.candidates).any()

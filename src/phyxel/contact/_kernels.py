@@ -20,54 +20,38 @@ from phyxel.geometry.linalg3 import cofactor
 PLANE, SPHERE, BOX = 0, 1, 2
 
 
-@njit
-def _obstacle_sdf(kind, geo, x0, x1, x2, out_n):
-    """Signed distance of point x to the obstacle (positive outside) and its normal."""
+@njit(inline="always")
+def _obstacle_sdf(kind, geo, x0, x1, x2):
+    """Signed distance of point x to the obstacle (positive outside) and its unit normal,
+    as (φ, n0, n1, n2) (scalars: no allocation per node)."""
     if kind == PLANE:
-        out_n[0] = geo[3]
-        out_n[1] = geo[4]
-        out_n[2] = geo[5]
-        return (x0 - geo[0]) * geo[3] + (x1 - geo[1]) * geo[4] + (x2 - geo[2]) * geo[5]
+        return ((x0 - geo[0]) * geo[3] + (x1 - geo[1]) * geo[4] + (x2 - geo[2]) * geo[5],
+                geo[3], geo[4], geo[5])
     if kind == SPHERE:
         r0 = x0 - geo[0]
         r1 = x1 - geo[1]
         r2 = x2 - geo[2]
         dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         if dist > 0.0:
-            out_n[0] = r0 / dist
-            out_n[1] = r1 / dist
-            out_n[2] = r2 / dist
-        else:
-            out_n[0] = 0.0
-            out_n[1] = 1.0
-            out_n[2] = 0.0
-        return dist - geo[6]
+            return dist - geo[6], r0 / dist, r1 / dist, r2 / dist
+        return dist - geo[6], 0.0, 1.0, 0.0
     # box: exact signed distance of an axis-aligned box
-    q = np.empty(3)
-    q[0] = abs(x0 - geo[0]) - geo[3]
-    q[1] = abs(x1 - geo[1]) - geo[4]
-    q[2] = abs(x2 - geo[2]) - geo[5]
-    s = np.empty(3)
-    s[0] = 1.0 if x0 >= geo[0] else -1.0
-    s[1] = 1.0 if x1 >= geo[1] else -1.0
-    s[2] = 1.0 if x2 >= geo[2] else -1.0
-    outside = 0.0
-    for a in range(3):
-        if q[a] > 0.0:
-            outside += q[a] * q[a]
+    q0 = abs(x0 - geo[0]) - geo[3]
+    q1 = abs(x1 - geo[1]) - geo[4]
+    q2 = abs(x2 - geo[2]) - geo[5]
+    s0 = 1.0 if x0 >= geo[0] else -1.0
+    s1 = 1.0 if x1 >= geo[1] else -1.0
+    s2 = 1.0 if x2 >= geo[2] else -1.0
+    p0, p1, p2 = max(q0, 0.0), max(q1, 0.0), max(q2, 0.0)
+    outside = p0 * p0 + p1 * p1 + p2 * p2
     if outside > 0.0:
         dist = np.sqrt(outside)
-        for a in range(3):
-            out_n[a] = s[a] * max(q[a], 0.0) / dist
-        return dist
-    best = 0
-    for a in range(1, 3):
-        if q[a] > q[best]:
-            best = a
-    for a in range(3):
-        out_n[a] = 0.0
-    out_n[best] = s[best]
-    return q[best]
+        return dist, s0 * p0 / dist, s1 * p1 / dist, s2 * p2 / dist
+    if q0 >= q1 and q0 >= q2:
+        return q0, s0, 0.0, 0.0
+    if q1 >= q2:
+        return q1, 0.0, s1, 0.0
+    return q2, 0.0, 0.0, s2
 
 
 @njit_parallel
@@ -82,34 +66,31 @@ def obstacle_forces(X, u, v, mass, contact_radius, constraint, kind, geometry,
     for i in prange(n):
         if constraint[i] >= 0:
             continue
-        normal = np.empty(3)
-        w = np.empty(3)
         x0 = X[i, 0] + u[i, 0]
         x1 = X[i, 1] + u[i, 1]
         x2 = X[i, 2] + u[i, 2]
         for o in range(kind.shape[0]):
-            phi = _obstacle_sdf(kind[o], geometry[o], x0, x1, x2, normal)
+            phi, n0, n1, n2 = _obstacle_sdf(kind[o], geometry[o], x0, x1, x2)
             phi -= contact_radius[i]
             if phi >= 0.0:
                 continue
-            for a in range(3):
-                w[a] = v[i, a] - obstacle_velocity[o, a]
-            vn = w[0] * normal[0] + w[1] * normal[1] + w[2] * normal[2]
+            w0 = v[i, 0] - obstacle_velocity[o, 0]
+            w1 = v[i, 1] - obstacle_velocity[o, 1]
+            w2 = v[i, 2] - obstacle_velocity[o, 2]
+            vn = w0 * n0 + w1 * n1 + w2 * n2
             fn = mass[i] * (-stiffness * phi - damping * min(vn, 0.0))
             if fn < 0.0:
                 fn = 0.0
-            t0 = w[0] - vn * normal[0]
-            t1 = w[1] - vn * normal[1]
-            t2 = w[2] - vn * normal[2]
+            t0 = w0 - vn * n0
+            t1 = w1 - vn * n1
+            t2 = w2 - vn * n2
             vt = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
             ft = 0.0
             if vt > 0.0:
                 ft = min(friction[o] * fn, mass[i] * vt / dt) / vt
-            for a in range(3):
-                out_force[i, a] += fn * normal[a]
-            out_force[i, 0] -= ft * t0
-            out_force[i, 1] -= ft * t1
-            out_force[i, 2] -= ft * t2
+            out_force[i, 0] += fn * n0 - ft * t0
+            out_force[i, 1] += fn * n1 - ft * t1
+            out_force[i, 2] += fn * n2 - ft * t2
 
 
 # --- node–node contact between parts that are not connected -------------------------------
@@ -119,7 +100,14 @@ HASH_X, HASH_Y, HASH_Z = 73856093, 19349663, 83492791
 
 @njit(inline="always")
 def _bucket(ix, iy, iz, table_size):
-    return ((ix * HASH_X) ^ (iy * HASH_Y) ^ (iz * HASH_Z)) % table_size
+    """Bucket of cell (ix, iy, iz) in a table of ``table_size`` buckets, a power of two (a
+    mask, not an integer division: the search computes 27 buckets per node)."""
+    return ((ix * HASH_X) ^ (iy * HASH_Y) ^ (iz * HASH_Z)) & (table_size - 1)
+
+
+def hash_table_size(points: int) -> int:
+    """Buckets of the spatial hash of ``points`` points: the power of two ≥ 2 × points."""
+    return 1 << max(1, int(2 * points - 1).bit_length())
 
 
 PLANES = 3
@@ -289,7 +277,8 @@ def near_other_parts(position, part, part_count, reach, out_active):
 def build_hash(position, active, cell, table_size, out_cells, out_offsets, out_entries):
     """Spatial hash (Teschner et al. 2003) of the points ``active`` (k,) int64 of
     ``position``: their integer cells out_cells (m, 3) int64 (rows ``active`` written) and
-    the points of each bucket as CSR (out_offsets (T+1,), out_entries (≥ k,))."""
+    the points of each bucket as CSR (out_offsets (T+1,), out_entries (≥ k,)); the table
+    size T is a power of two (:func:`hash_table_size`)."""
     out_offsets[:] = 0
     k = active.shape[0]
     bucket = np.empty(k, np.int64)

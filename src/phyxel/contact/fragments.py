@@ -48,7 +48,7 @@ class PairBuffers:
 
     @classmethod
     def allocate(cls, m: int) -> PairBuffers:
-        table = 2 * m + 1
+        table = _kernels.hash_table_size(m)
         planes = _kernels.PLANES
         return cls(np.zeros((m, 3)), np.zeros((m, planes, 3)), np.zeros((m, planes)),
                    np.zeros((m, 3), np.int64),

@@ -141,13 +141,23 @@ def _build(world, key: tuple, cut: int, state) -> Topology:
     settings = world.model
     if parts > 1 or settings.self_contact:
         top.depth, top.rest_normal = _surface_planes(world)
-        top.candidates = np.flatnonzero(top.depth.min(axis=1) < nodes.spacing).astype(np.int64)
-        top.candidate_labels = labels[top.candidates]
+        _set_candidates(top, nodes)
     top.motion = nodes.constraint
     if settings.rigid_fragment_nodes > 0:
         _rigid_fragments(top, nodes, settings.rigid_fragment_nodes)
     state.allocate(len(top.candidates))
     return top
+
+
+def _set_candidates(top: Topology, nodes) -> None:
+    """The contact nodes: within one spacing of their part's surface, in a part of more than
+    one node. A node cut out alone (dust) has no volume of its own: its planes come from the
+    crack triangles around it, which need not bound it, and the pieces around it would read
+    it as deep inside them; it still meets the obstacles."""
+    sizes = np.bincount(top.labels, minlength=top.part_count)
+    near = (top.depth.min(axis=1) < nodes.spacing) & (sizes[top.labels] > 1)
+    top.candidates = np.flatnonzero(near).astype(np.int64)
+    top.candidate_labels = top.labels[top.candidates]
 
 
 SURFEL_SEARCH = 1.5
@@ -217,8 +227,7 @@ def _refresh_planes(world, top: Topology, state) -> None:
     if len(rows) == 0 or top.depth is None:
         return
     _surface_planes(world, rows, top.depth, top.rest_normal)
-    top.candidates = np.flatnonzero(top.depth.min(axis=1) < nodes.spacing).astype(np.int64)
-    top.candidate_labels = top.labels[top.candidates]
+    _set_candidates(top, nodes)
     state.allocate(len(top.candidates))
 
 
