@@ -129,15 +129,18 @@ def test_head_on_collision_conserves_momentum_and_bounces():
     assert sim.energy()["total"] <= e0 * (1.0 + 1e-3)
 
 
-def test_energy_does_not_grow_through_contact():
+@pytest.mark.parametrize("rigid", [False, True], ids=["elastic", "rigid"])
+def test_energy_does_not_grow_through_contact(rigid):
     """An undamped, frictionless block dropped onto another: kinetic + elastic + potential
-    energy never rises above its initial value (the penalty springs only store and damp)."""
+    energy never rises above its initial value (the penalty springs only store and damp);
+    also when both blocks move as rigid bodies (the rigid leap-frog with contact kicks)."""
     scene = _scene([
         {"shape": '{ kind = "box", size = [0.2, 0.1, 0.2] }', "position": (0.0, 0.05, 0.0)},
         {"shape": '{ kind = "box", size = [0.1, 0.1, 0.1] }', "position": (0.02, 0.2, 0.01)},
-    ], simulation="contact_friction = 0.0", obstacles=GROUND.replace("0.5", "0.0"),
-        mat=material(young=2e5))
+    ], simulation="contact_friction = 0.0" + ("\nrigid_fragment_nodes = 1000" if rigid else ""),
+        obstacles=GROUND.replace("0.5", "0.0"), mat=material(young=2e5))
     sim = Simulation(scene)
+    assert len(sim.rigid_fragments()) == (2 if rigid else 0)
     e0 = sim.energy()["total"]
     energies, pairs = [], 0
     for step in range(int(0.25 / sim.time_step)):
