@@ -69,9 +69,14 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     position = np.ascontiguousarray(position, np.float64)
     normal = np.ascontiguousarray(normal, np.float64)
     tree = cKDTree(position)
-    found = tree.query_pairs(SEARCH * float(radius.max()), output_type="ndarray")
-    i = np.concatenate([found[:, 0], found[:, 1]]).astype(np.int64)
-    j = np.concatenate([found[:, 1], found[:, 0]]).astype(np.int64)
+    # each surfel's own search radius: one radius for all (the largest) finds every pair
+    # within it, tens of millions once fracture faces with larger surfels fill a small wall
+    found = tree.query_ball_point(position, SEARCH * radius, return_sorted=False)
+    counts = np.fromiter((len(f) for f in found), np.int64, k)
+    i = np.repeat(np.arange(k, dtype=np.int64), counts)
+    j = np.concatenate(found).astype(np.int64) if counts.sum() else np.zeros(0, np.int64)
+    distinct = i != j
+    i, j = i[distinct], j[distinct]
     distance = np.linalg.norm(position[j] - position[i], axis=1)
     span = max(max(max(p) for p in pairs), int(sheet.max())) + 1
     code = np.unique([s * span + t for s, t in pairs])
