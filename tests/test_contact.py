@@ -267,7 +267,7 @@ def _patch_contact(self_distance: float, overlap: float):
     _kernels.pair_contacts(active, candidates, position, normal, plane_depth,
                            np.zeros(m, np.int32), rest, self_distance, np.zeros((m, 3)),
                            np.ones(m), np.full(m, spacing), reach, cells, offsets, entries,
-                           table, k, 0.0, 0.5, 1e-3, partner, force)
+                           table, k, 0.0, 0.5, 1e-3, np.zeros(m), partner, force)
     total = np.zeros((m, 3))
     _kernels.scatter_pairs(active, candidates, partner, force, total)
     return partner, force, total, k
@@ -334,3 +334,26 @@ def test_a_node_cut_out_alone_is_not_a_contact_node():
     assert top.part_count >= 2
     assert corner not in top.candidates
     assert np.isin(np.flatnonzero(labels != labels[corner]), top.candidates).any()
+
+
+def test_pieces_born_pressed_together_are_not_fired_apart():
+    """An undamped column squeezed by 5% is cut through: its halves are born 5% inside each
+    other's planes. Only the released elastic energy may push them apart; a penalty spring
+    on the birth depth would add ~½ μ ω_c² g² per pair (≈ 20% here). The total energy never
+    rises above its value just after the cut."""
+    scene = _scene([{"shape": '{ kind = "box", size = [0.12, 0.24, 0.12] }',
+                     "position": (0.0, 0.0, 0.0)}], gravity=(0.0, 0.0, 0.0),
+                   simulation="contact_friction = 0.0", mat=material(young=2e5))
+    sim = Simulation(scene)
+    X = sim.nodes.rest_position
+    sim.nodes.displacement[:, 1] = -0.05 * X[:, 1]
+    sim.add_crack_surface(planar_cut([0.0, 0.0025, 0.0], [0.0, 1.0, 0.0], 0.2))
+    assert sim.fragments().max() == 1
+    e0 = sim.energy()["total"]
+    worst, pairs = e0, 0
+    for _ in range(int(0.03 / sim.time_step)):
+        sim.step()
+        pairs = max(pairs, sim._world.contact.pair_count)
+        worst = max(worst, sim.energy()["total"])
+    assert pairs > 10  # they are in contact
+    assert worst <= e0 * (1.0 + 1e-3), (worst, e0)

@@ -313,7 +313,8 @@ def _reach(normal, depth, a, d0, d1, d2, cap):
 @njit_parallel
 def pair_contacts(active, candidates, position, normal, depth, label, rest_position,
                   self_distance, velocity, mass, spacing, reach, cells, offsets, entries,
-                  table_size, stiffness, damping, friction, dt, out_partner, out_force):
+                  table_size, stiffness, damping, friction, dt, tolerance, out_partner,
+                  out_force):
     """The penalty force of each active candidate node i on itself from the nearest
     candidate j of another part (−force on j); out_partner = −1 where there is no contact.
 
@@ -329,6 +330,14 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
     with Coulomb friction against the tangential part of w (capped so it can at most halve
     it in a step). Another part: another label, or, when self_distance > 0, the same label
     and rest positions farther apart than self_distance [m].
+
+    tolerance : (n,) float64 per node, the penetration [m] (≤ 0) its part was born with: a
+    piece a crack has just cut off can lie inside its neighbour's planes (their local
+    surface model need not bound a fresh fracture face exactly), and a penalty spring on
+    that depth would fire it off with energy it never had. The force acts on g − tolerance;
+    NaN means "measure it now" (tolerance = min(g, 0), 0 without a partner), and it only
+    ratchets towards 0 (tolerance = min(0, max(tolerance, g))), so once the pieces part,
+    they collide as any others. Bodies start with 0.
 
     active : (k,) int64 rows of the candidate arrays to treat (and the hash holds);
     position, normal, depth, label : per candidate (m, 3), (m, PLANES, 3), (m, PLANES), (m,);
@@ -368,6 +377,8 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
                             best_d2 = d2
                             best = b
         if best < 0:
+            if np.isnan(tolerance[i]):
+                tolerance[i] = 0.0
             continue
         b = best
         j = candidates[b]
@@ -391,6 +402,11 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
                 if g > gap:
                     gap = g
                     n0, n1, n2 = e0, e1, e2
+        if np.isnan(tolerance[i]):
+            tolerance[i] = min(gap, 0.0)
+        else:
+            tolerance[i] = min(0.0, max(tolerance[i], gap))
+        gap -= tolerance[i]
         if gap >= 0.0:
             continue
         mu = mass[i] * mass[j] / (mass[i] + mass[j])

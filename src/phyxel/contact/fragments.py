@@ -63,7 +63,17 @@ class PairBuffers:
 def fragment_forces(world, topology, buffers: PairBuffers, dt: float,
                     out_force: np.ndarray) -> int:
     """Add the contact forces between parts to ``out_force`` (n, 3) [N]; returns the number
-    of contact pairs."""
+    of contact pairs. The nodes of new parts get their birth tolerance here (measured by the
+    pair search, 0 where they were not searched)."""
+    pairs = _pair_forces(world, topology, buffers, dt, out_force)
+    if topology.unmeasured:  # nodes not searched this step are not born in contact
+        np.nan_to_num(topology.tolerance, copy=False, nan=0.0)
+        topology.unmeasured = False
+    return pairs
+
+
+def _pair_forces(world, topology, buffers: PairBuffers, dt: float,
+                 out_force: np.ndarray) -> int:
     model = world.model
     if topology.part_count < 2 and not model.self_contact:
         return 0
@@ -95,5 +105,5 @@ def fragment_forces(world, topology, buffers: PairBuffers, dt: float,
                            nodes.velocity, nodes.mass, nodes.spacing, reach, buffers.cells,
                            buffers.offsets, buffers.entries, buffers.table_size, omega * omega,
                            2.0 * CONTACT_DAMPING_RATIO * omega, model.contact_friction, dt,
-                           buffers.partner, buffers.force)
+                           topology.tolerance, buffers.partner, buffers.force)
     return _kernels.scatter_pairs(active, cand, buffers.partner, buffers.force, out_force)

@@ -52,6 +52,9 @@ class Topology:
     candidate_labels : (m,) int32 their parts
     rigid_offsets, rigid_members : CSR of the rigid fragments' nodes (paper §6)
     motion : (n,) int32 ``nodes.constraint`` with RIGID at the rigid fragments' nodes
+    tolerance : (n,) float64 penetration [m] each node's part was born with (see
+    ``_kernels.pair_contacts``): 0 for the bodies, NaN (measured at the next contact
+    search) for the nodes of parts a crack or resampling has just made
     """
 
     key: tuple
@@ -66,6 +69,8 @@ class Topology:
     rigid_members: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     motion: np.ndarray | None = None
     cut_mask: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    tolerance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    unmeasured: bool = False
 
     @property
     def rigid_count(self) -> int:
@@ -101,7 +106,7 @@ def current_topology(world) -> Topology:
             _refresh_planes(world, old, state)
             old.key, old.cut_pairs = key, cut
             return old
-    state.topology = _build(world, key, cut, state)
+    state.topology = _build(world, key, cut, state, old)
     return state.topology
 
 
@@ -132,7 +137,32 @@ def force_topology(world) -> Topology:
     return top
 
 
-def _build(world, key: tuple, cut: int, state) -> Topology:
+def _born_tolerance(old: Topology | None, labels: np.ndarray, parts: int) -> np.ndarray:
+    """(n,) tolerance of the new parts (``_kernels.pair_contacts``): 0 at the first build
+    (the bodies as placed), kept for the nodes of a part that existed before (the same
+    nodes under one old label), NaN for the others (a crack or resampling made their
+    part)."""
+    n = len(labels)
+    if old is None:
+        return np.zeros(n)
+    m = min(len(old.labels), n)
+    tolerance = np.full(n, np.nan)
+    if len(old.tolerance) >= m:
+        tolerance[:m] = old.tolerance[:m]
+    old_labels = old.labels[:m]
+    old_of_new = np.full(parts, -1)
+    present, first = np.unique(labels[:m], return_index=True)
+    old_of_new[present] = old_labels[first]
+    mixed = np.bincount(labels[:m], weights=(old_labels != old_of_new[labels[:m]]),
+                        minlength=parts) > 0
+    size_new = np.bincount(labels, minlength=parts)
+    size_old = np.bincount(old_labels, minlength=old.part_count)
+    same = (old_of_new >= 0) & ~mixed & (size_old[np.maximum(old_of_new, 0)] == size_new)
+    tolerance[~same[labels]] = np.nan
+    return tolerance
+
+
+def _build(world, key: tuple, cut: int, state, old: Topology | None = None) -> Topology:
     nodes = world.nodes
     parts, labels = component_labels(world.neighborhood, nodes.count)
     nodes.fragment[:] = labels
@@ -142,6 +172,8 @@ def _build(world, key: tuple, cut: int, state) -> Topology:
     if parts > 1 or settings.self_contact:
         top.depth, top.rest_normal = _surface_planes(world)
         _set_candidates(top, nodes)
+    top.tolerance = _born_tolerance(old, labels, parts)
+    top.unmeasured = bool(np.isnan(top.tolerance).any())
     top.motion = nodes.constraint
     if settings.rigid_fragment_nodes > 0:
         _rigid_fragments(top, nodes, settings.rigid_fragment_nodes)
