@@ -129,15 +129,18 @@ def test_head_on_collision_conserves_momentum_and_bounces():
     assert sim.energy()["total"] <= e0 * (1.0 + 1e-3)
 
 
-def test_energy_does_not_grow_through_contact():
+@pytest.mark.parametrize("rigid", [False, True], ids=["elastic", "rigid"])
+def test_energy_does_not_grow_through_contact(rigid):
     """An undamped, frictionless block dropped onto another: kinetic + elastic + potential
-    energy never rises above its initial value (the penalty springs only store and damp)."""
+    energy never rises above its initial value (the penalty springs only store and damp);
+    also when both blocks move as rigid bodies (the rigid leap-frog with contact kicks)."""
     scene = _scene([
         {"shape": '{ kind = "box", size = [0.2, 0.1, 0.2] }', "position": (0.0, 0.05, 0.0)},
         {"shape": '{ kind = "box", size = [0.1, 0.1, 0.1] }', "position": (0.02, 0.2, 0.01)},
-    ], simulation="contact_friction = 0.0", obstacles=GROUND.replace("0.5", "0.0"),
-        mat=material(young=2e5))
+    ], simulation="contact_friction = 0.0" + ("\nrigid_fragment_nodes = 1000" if rigid else ""),
+        obstacles=GROUND.replace("0.5", "0.0"), mat=material(young=2e5))
     sim = Simulation(scene)
+    assert len(sim.rigid_fragments()) == (2 if rigid else 0)
     e0 = sim.energy()["total"]
     energies, pairs = [], 0
     for step in range(int(0.25 / sim.time_step)):
@@ -255,15 +258,16 @@ def _patch_contact(self_distance: float, overlap: float):
     active = candidates.copy()
     reach = 1.5 * spacing
     cells = np.zeros((m, 3), np.int64)
-    offsets = np.zeros(2 * m + 2, np.int64)
+    table = _kernels.hash_table_size(m)
+    offsets = np.zeros(table + 1, np.int64)
     entries = np.zeros(m, np.int64)
-    _kernels.build_hash(position, active, reach, 2 * m + 1, cells, offsets, entries)
+    _kernels.build_hash(position, active, reach, table, cells, offsets, entries)
     partner, force = np.zeros(m, np.int64), np.zeros((m, 3))
     k = 1e4
     _kernels.pair_contacts(active, candidates, position, normal, plane_depth,
                            np.zeros(m, np.int32), rest, self_distance, np.zeros((m, 3)),
                            np.ones(m), np.full(m, spacing), reach, cells, offsets, entries,
-                           2 * m + 1, k, 0.0, 0.5, 1e-3, partner, force)
+                           table, k, 0.0, 0.5, 1e-3, np.zeros(m), partner, force)
     total = np.zeros((m, 3))
     _kernels.scatter_pairs(active, candidates, partner, force, total)
     return partner, force, total, k
@@ -321,3 +325,53 @@ def test_crack_plane_takes_a_slot_from_three_boundary_planes():
     np.testing.assert_allclose(normal[0, 2], [0.0, 0.0, -1.0])
     assert depth[0, 2] == pytest.approx(0.006)
     np.testing.assert_array_equal(normal[0, :2], np.eye(3)[:2])
+
+
+def test_a_node_cut_out_alone_is_not_a_contact_node():
+    """Three cuts around a corner node of a block leave it a one-node part (dust): it has no
+    surface of its own, so it takes no part in part–part contact (the block would read it
+    as deep inside itself and fire it off); the block's nodes next to the cuts do."""
+    from phyxel.contact.topology import current_topology
+
+    scene = _scene([{"shape": '{ kind = "box", size = [0.12, 0.12, 0.12] }',
+                     "position": (0.0, 0.5, 0.0)}])
+    sim = Simulation(scene)
+    X = sim.nodes.rest_position
+    corner = int(np.argmin(X.sum(axis=1)))
+    others = np.delete(np.arange(sim.nodes.count), corner)
+    for axis in range(3):  # halfway between the corner node and the next layer
+        nearest = np.min(X[others, axis][X[others, axis] > X[corner, axis] + 1e-9])
+        point = X[corner].copy()
+        point[axis] = 0.5 * (X[corner, axis] + nearest)
+        normal = np.zeros(3)
+        normal[axis] = 1.0
+        sim.add_crack_surface(planar_cut(point, normal, 0.04))
+    labels = sim.fragments()
+    assert (labels == labels[corner]).sum() == 1  # the corner node is alone
+    top = current_topology(sim._world)
+    assert top.part_count >= 2
+    assert corner not in top.candidates
+    assert np.isin(np.flatnonzero(labels != labels[corner]), top.candidates).any()
+
+
+def test_pieces_born_pressed_together_are_not_fired_apart():
+    """An undamped column squeezed by 5% is cut through: its halves are born 5% inside each
+    other's planes. Only the released elastic energy may push them apart; a penalty spring
+    on the birth depth would add ~½ μ ω_c² g² per pair (≈ 20% here). The total energy never
+    rises above its value just after the cut."""
+    scene = _scene([{"shape": '{ kind = "box", size = [0.12, 0.24, 0.12] }',
+                     "position": (0.0, 0.0, 0.0)}], gravity=(0.0, 0.0, 0.0),
+                   simulation="contact_friction = 0.0", mat=material(young=2e5))
+    sim = Simulation(scene)
+    X = sim.nodes.rest_position
+    sim.nodes.displacement[:, 1] = -0.05 * X[:, 1]
+    sim.add_crack_surface(planar_cut([0.0, 0.0025, 0.0], [0.0, 1.0, 0.0], 0.2))
+    assert sim.fragments().max() == 1
+    e0 = sim.energy()["total"]
+    worst, pairs = e0, 0
+    for _ in range(int(0.03 / sim.time_step)):
+        sim.step()
+        pairs = max(pairs, sim._world.contact.pair_count)
+        worst = max(worst, sim.energy()["total"])
+    assert pairs > 10  # they are in contact
+    assert worst <= e0 * (1.0 + 1e-3), (worst, e0)
