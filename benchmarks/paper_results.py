@@ -57,6 +57,7 @@ class Result:
     merges: int
     fragments: int
     seconds_per_frame: float
+    mean_seconds_per_frame: float
     status: str
 
 
@@ -82,11 +83,13 @@ def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress)
     first, last = records[0], records[-1]
     walls = [r["wall_seconds"] for r in records[1:]]
     return Result(
-        scene=path.stem, frames=len(records) - 1,
+        scene=path.stem + (f" ({len(records) - 1} frames)" if frames != sim.model.frames else ""),
+        frames=len(records) - 1,
         nodes=(first["nodes"], last["nodes"]), surfels=(first["surfels"], last["surfels"]),
         fronts_created=last["cracks_initiated"], merges=last["cracks_merges"],
         fragments=last["fragments"],
-        seconds_per_frame=statistics.median(walls) if walls else float("nan"), status=status,
+        seconds_per_frame=statistics.median(walls) if walls else float("nan"),
+        mean_seconds_per_frame=statistics.fmean(walls) if walls else float("nan"), status=status,
     )
 
 
@@ -99,7 +102,7 @@ def _pair(values) -> str:
 
 
 def rows(result: Result) -> list[str]:
-    paper = PAPER.get(result.scene)
+    paper = PAPER.get(result.scene.split()[0])
     speedup = paper.seconds_per_frame / result.seconds_per_frame if paper else float("nan")
     target = paper.seconds_per_frame / TARGET_SPEEDUP if paper else float("nan")
     return [
@@ -107,14 +110,16 @@ def rows(result: Result) -> list[str]:
         _pair(result.nodes) + (f"  [{_pair(paper.nodes)}]" if paper else ""),
         _pair(result.surfels) + (f"  [{_pair(paper.surfels)}]" if paper else ""),
         str(result.fronts_created), str(result.merges), str(result.fragments),
-        f"{result.seconds_per_frame:.2f}" + (f"  [{paper.seconds_per_frame:g}]" if paper else ""),
+        f"{result.seconds_per_frame:.2f} / {result.mean_seconds_per_frame:.2f}"
+        + (f"  [{paper.seconds_per_frame:g}]" if paper else ""),
         f"{speedup:.1f}x (target ≤ {target:.2g} s)" if paper else "-",
         result.status,
     ]
 
 
 COLUMNS = ("scene", "nodes start / end [paper]", "surfels start / end [paper]",
-           "fronts created", "merges", "fragments", "s/frame [paper]", "speed-up vs paper",
+           "fronts created", "merges", "fragments", "s/frame median / mean [paper]",
+           "speed-up vs paper (median)",
            "status")
 
 
@@ -124,6 +129,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, help="frames per scene (default: the scene's)")
     parser.add_argument("--preview", action="store_true", help="reduced resolution")
     parser.add_argument("--markdown", action="store_true", help="also print a markdown table")
+    parser.add_argument("--json", type=Path, help="results file (default: "
+                        "runs/paper_results[-preview].json)")
     args = parser.parse_args()
     scenes = args.scenes or sorted((ROOT / "scenes" / "paper").glob("*.toml"))
     console = Console()
@@ -147,7 +154,7 @@ def main() -> None:
         print("|" + "---|" * len(COLUMNS))
         for result in results:
             print("| " + " | ".join(rows(result)) + " |")
-    out = ROOT / "runs" / f"paper_results{'-preview' if args.preview else ''}.json"
+    out = args.json or ROOT / "runs" / f"paper_results{'-preview' if args.preview else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps([asdict(r) for r in results], indent=1))
     console.print(f"results written to {out}")

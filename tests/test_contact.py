@@ -375,3 +375,21 @@ def test_pieces_born_pressed_together_are_not_fired_apart():
         worst = max(worst, sim.energy()["total"])
     assert pairs > 10  # they are in contact
     assert worst <= e0 * (1.0 + 1e-3), (worst, e0)
+
+
+def test_surfel_prefilter_keeps_every_surfel_within_reach():
+    """The cell prefilter of the contact planes keeps a superset of the surfels within the
+    search radius of the nodes (it only saves a tree over all of a body's surfels)."""
+    from scipy.spatial import cKDTree
+
+    from phyxel.contact.topology import _near_cells
+
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-1.0, 1.0, (50000, 3))
+    centres = rng.uniform(-1.2, 1.2, (40, 3))
+    radius = 0.09
+    kept = _near_cells(points, centres, radius)
+    within = np.zeros(len(points), bool)
+    within[np.concatenate(cKDTree(points).query_ball_point(centres, radius)).astype(int)] = True
+    assert within.any() and not (within & ~kept).any()
+    assert kept.sum() < 0.2 * len(points)

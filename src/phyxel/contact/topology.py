@@ -211,11 +211,17 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
     for body in np.unique(nodes.body[rows]):
         mine = rows[nodes.body[rows] == body]
         own = np.flatnonzero(surfels.body == body)
+        reach = SURFEL_SEARCH * nodes.spacing[mine]
+        if len(own) == 0:
+            continue
+        # only the surfels in grid cells next to these nodes (a tree over all of a body's
+        # surfels, rebuilt at every crack update, cost 150 ms with the paper's 250k surfels)
+        own = own[_near_cells(surfels.rest_position[own], nodes.rest_position[mine],
+                              float(reach.max()))]
         if len(own) == 0:
             continue
         # every (node, surfel) pair within the largest search radius, found in C, then each
         # node's own radius applied
-        reach = SURFEL_SEARCH * nodes.spacing[mine]
         pairs = cKDTree(nodes.rest_position[mine]).sparse_distance_matrix(
             cKDTree(surfels.rest_position[own]), float(reach.max()), output_type="ndarray")
         pairs = pairs[pairs["v"] <= reach[pairs["i"]]]
@@ -238,6 +244,26 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
             _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), offsets,
                                       cand, cracks.triangles, nodes.spacing, normal, depth)
     return depth, normal
+
+
+def _near_cells(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
+    """(p,) bool: the points in the cells of edge ``radius`` that hold or touch a cell of
+    one of ``centres`` — every point within ``radius`` of a centre, and some more."""
+    lo = np.minimum(points.min(axis=0), centres.min(axis=0)) - radius
+    span = 1 << 20
+
+    def keys(cells):
+        return (cells[..., 0] * span + cells[..., 1]) * span + cells[..., 2]
+
+    around = np.floor((centres - lo) / radius).astype(np.int64)[:, None, :] + _NEIGHBOUR_CELLS
+    wanted = np.unique(keys(around))
+    found = keys(np.floor((points - lo) / radius).astype(np.int64))
+    at = np.minimum(np.searchsorted(wanted, found), len(wanted) - 1)
+    return wanted[at] == found
+
+
+_NEIGHBOUR_CELLS = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"),
+                            axis=-1).reshape(1, 27, 3)
 
 
 def _refresh_planes(world, top: Topology, state) -> None:
