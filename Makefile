@@ -27,8 +27,10 @@ bench: $(STAMP)
 	$(PY) benchmarks/scene_frames.py
 	$(PY) benchmarks/render_throughput.py
 
+PAPER_FRAMES ?= 10   # the first frames of each paper scene; PAPER_FRAMES= runs them whole
+
 paper: $(STAMP)
-	$(PY) benchmarks/paper_results.py --markdown
+	$(PY) benchmarks/paper_results.py --markdown $(if $(PAPER_FRAMES),--frames $(PAPER_FRAMES))
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -634,33 +634,35 @@ class PaintedCrack(_Strict):
         return self
 
 
-class PlaneScore(_Strict):
+class _ScoreBand(_Strict):
+    """What every pre-scoring level set has: how strongly, and how near it, the stress is
+    modified."""
+
+    strength: NonNegative = Field(
+        2.0, description="k: the stress normal to the level set is amplified by 1 + k on it, >= 0."
+    )
+    width: Positive = Field(description="Half-width of the band where the stress is modified [m].")
+
+
+class PlaneScore(_ScoreBand):
     """Pre-scoring level set: a plane."""
 
     kind: Literal["plane"] = "plane"
     point: Vec3 = Field(description="A point on the plane, body coordinates [m].")
     normal: Vec3 = Field(description="Normal of the plane (non-zero; stored unit).")
-    strength: NonNegative = Field(
-        2.0, description="k: the stress normal to the level set is amplified by 1 + k on it, >= 0."
-    )
-    width: Positive = Field(description="Half-width of the band where the stress is modified [m].")
 
     _unit_normal = field_validator("normal")(_unit_normal)
 
 
-class SphereScore(_Strict):
+class SphereScore(_ScoreBand):
     """Pre-scoring level set: a sphere."""
 
     kind: Literal["sphere"] = "sphere"
     center: Vec3 = Field(description="Centre, body coordinates [m].")
     radius: Positive = Field(description="Radius [m] (> 0).")
-    strength: NonNegative = Field(
-        2.0, description="k: the stress normal to the level set is amplified by 1 + k on it, >= 0."
-    )
-    width: Positive = Field(description="Half-width of the band where the stress is modified [m].")
 
 
-class MeshScore(_Strict):
+class MeshScore(_ScoreBand):
     """Pre-scoring level set: a closed mesh's surface (its signed distance)."""
 
     kind: Literal["mesh"] = "mesh"
@@ -669,10 +671,6 @@ class MeshScore(_Strict):
     scale: Positive = Field(1.0, description="Uniform scale of the file's coordinates.")
     position: Vec3 = Field((0.0, 0.0, 0.0), description="Where the mesh's bounding-box centre "
                            "goes, body coordinates [m].")
-    strength: NonNegative = Field(
-        2.0, description="k: the stress normal to the level set is amplified by 1 + k on it, >= 0."
-    )
-    width: Positive = Field(description="Half-width of the band where the stress is modified [m].")
 
     _known_extension = field_validator("path")(MeshShape._known_extension.__func__)
 
