@@ -83,8 +83,11 @@ def cracked_bodies(world) -> set[int]:
 def rereference_stage(world) -> bool:
     """Re-reference every uncracked body whose largest Green strain norm exceeds its
     material's ``rereference_strain``. Returns True if any body did. Nodes drawn past their
-    ductile strain lose their strength first (``mechanics.ductile``)."""
-    ductile_stage(world, cracked_bodies(world))
+    ductile strain lose their strength first (``mechanics.ductile``), checked in the step
+    before each fracture update, the only reader of the thresholds (every step cost 1.5 ms
+    of Hencky strains at the paper's gum resolution, with the update every ~10 steps)."""
+    if (world.step_count + 1) % world.model.fracture_interval == 0:
+        ductile_stage(world, cracked_bodies(world))
     bound = world.model.rereference_strain
     if bound is None or not np.isfinite(bound).any():
         return False
