@@ -264,18 +264,22 @@ def distance_to_segments(x, segments):
     best2 = np.inf
     x0, x1, x2 = x[0], x[1], x[2]
     for s in range(segments.shape[0]):
-        a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
-        b0, b1, b2 = segments[s, 1, 0] - a0, segments[s, 1, 1] - a1, segments[s, 1, 2] - a2
-        d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
-        length2 = b0 * b0 + b1 * b1 + b2 * b2
-        t = 0.0
-        if length2 > 0.0:
-            t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
-        e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
-        dist2 = e0 * e0 + e1 * e1 + e2 * e2
-        if dist2 < best2:
-            best2 = dist2
+        best2 = min(best2, _segment_distance2(x0, x1, x2, segments, s))
     return np.sqrt(best2)
+
+
+@njit(inline="always")
+def _segment_distance2(x0, x1, x2, segments, s):
+    """Squared distance from the point (x0, x1, x2) to segment s of (s, 2, 3) segments."""
+    a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
+    b0, b1, b2 = segments[s, 1, 0] - a0, segments[s, 1, 1] - a1, segments[s, 1, 2] - a2
+    d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
+    length2 = b0 * b0 + b1 * b1 + b2 * b2
+    t = 0.0
+    if length2 > 0.0:
+        t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
+    e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
+    return e0 * e0 + e1 * e1 + e2 * e2
 
 
 @njit
@@ -345,19 +349,7 @@ def front_distance(x, first, stop, bound, segments, lo, cell, dims, start, items
                     s = items[q]
                     if s < first or s >= stop:
                         continue
-                    a0, a1, a2 = segments[s, 0, 0], segments[s, 0, 1], segments[s, 0, 2]
-                    b0 = segments[s, 1, 0] - a0
-                    b1 = segments[s, 1, 1] - a1
-                    b2 = segments[s, 1, 2] - a2
-                    d0, d1, d2 = x0 - a0, x1 - a1, x2 - a2
-                    length2 = b0 * b0 + b1 * b1 + b2 * b2
-                    t = 0.0
-                    if length2 > 0.0:
-                        t = min(max((d0 * b0 + d1 * b1 + d2 * b2) / length2, 0.0), 1.0)
-                    e0, e1, e2 = d0 - t * b0, d1 - t * b1, d2 - t * b2
-                    dist2 = e0 * e0 + e1 * e1 + e2 * e2
-                    if dist2 < best2:
-                        best2 = dist2
+                    best2 = min(best2, _segment_distance2(x0, x1, x2, segments, s))
     return np.sqrt(best2)
 
 
