@@ -1,5 +1,6 @@
 """Share of the step spent in the fracture stage (crack bookkeeping), per frame, for a
 scene that breaks (default: the plate dropped on a sphere), with the stage's own profile.
+The fracture seconds include the frame's deferred surfel re-cuts (``surfel cuts s``).
 
     PHYXEL_THREADS=1 python benchmarks/fracture_share.py [scenes/plate_drop.toml] [--frames 12]
         [--profile]
@@ -25,6 +26,7 @@ from rich.table import Table
 
 import phyxel.simulation as simulation_module
 from phyxel import Simulation, load_scene
+from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,7 +56,7 @@ def main():
     simulation_module.fracture_stage = timed
     table = Table(title=f"{args.scene.stem}: fracture stage share of the step")
     for column in ("frame", "nodes", "surfels", "fronts", "crack nodes", "fragments",
-                   "s/frame", "fracture s", "share"):
+                   "s/frame", "fracture s", "surfel cuts s", "share"):
         table.add_column(column, justify="right")
     for frame in range(1, args.frames + 1):
         spent[0] = 0.0
@@ -62,11 +64,15 @@ def main():
         start = time.process_time()
         for _ in range(sim.model.substeps):
             sim.step()
+        settling = time.process_time()
+        settle_surfel_cuts(sim._world)  # as ``Simulation.advance`` does once a frame
+        settled = time.process_time() - settling
+        spent[0] += settled
         wall = time.process_time() - start
         table.add_row(str(frame), f"{sim.nodes.count:,}", f"{sim.surfels.count:,}",
                       str(len(sim.crack_fronts)), str(sum(f.count for f in sim.crack_fronts)),
                       str(int(sim.fragments().max() + 1)), f"{wall:.2f}", f"{spent[0]:.2f}",
-                      f"{spent[0] / wall:.0%}")
+                      f"{settled:.2f}", f"{spent[0] / wall:.0%}")
     console = Console()
     console.print(table)
     if not args.profile:

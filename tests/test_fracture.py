@@ -57,6 +57,7 @@ def penny_bar():
             after = frame + 2
         if after is not None and frame >= after:
             break
+    sim.advance(0.0)  # a read: the surfel embeddings follow the cracks (they are deferred)
     states["sim"] = sim
     return states
 

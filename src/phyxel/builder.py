@@ -19,6 +19,7 @@ from phyxel.fracture.painted import sample_painted
 from phyxel.fracture.prescoring import score_nodes
 from phyxel.fracture.propagation import STEP_CAP
 from phyxel.fracture.stage import FractureEvents
+from phyxel.fracture.surfel_cuts import PendingCuts
 from phyxel.fracture.textures import TextureError, make_texture
 from phyxel.geometry import GeometryError, make_shape
 from phyxel.integrate import timestep
@@ -78,6 +79,7 @@ class World:
     resample_rng: np.random.Generator = field(default_factory=np.random.default_rng)
     rereferences: int = 0
     measured_mass: float | None = None
+    pending_cuts: PendingCuts = field(default_factory=PendingCuts)
 
     def __post_init__(self):
         if self.pair_cuts is None:

@@ -26,6 +26,7 @@ from phyxel.contact.stage import contact_stage
 from phyxel.contact.topology import force_topology, fragment_labels
 from phyxel.fracture.stage import add_notch, can_fracture, fracture_stage
 from phyxel.fracture.surface import CrackSet, CrackSurface
+from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.fracture.surfels import visibility_points
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
@@ -81,6 +82,7 @@ class SurfelView:
         """World positions (k, 3) [m] and unit normals (k, 3) of the current displacement
         (gradients are recomputed, so edits of ``nodes.displacement`` show at once)."""
         w = self._world
+        settle_surfel_cuts(w)
         gradient = displacement_gradients(w.nodes, w.neighborhood)
         return deform(w.embedding, w.surfels.rest_position, w.surfels.rest_normal,
                       w.nodes.rest_position, w.nodes.displacement, gradient)
@@ -89,6 +91,7 @@ class SurfelView:
         """(k, 3, 3) float64 deformation gradient F at the surfels (the field that moves them):
         a rest tangent t maps to F t in world space (the splats' elliptical axes)."""
         w = self._world
+        settle_surfel_cuts(w)
         return point_gradient(w.embedding, displacement_gradients(w.nodes, w.neighborhood))
 
     @property
@@ -219,6 +222,7 @@ class Simulation:
         """
         w = self._world
         nodes = w.nodes
+        settle_surfel_cuts(w)
         w.crack_surfaces.append(surface)
         cracks = CrackSet(w.crack_surfaces)
         changed = cut_neighborhood(w.neighborhood, nodes.rest_position, nodes.support_radius,
@@ -283,6 +287,7 @@ class Simulation:
         """Simulate ``duration`` seconds (rounded to whole steps); returns the step count."""
         steps = self._steps(max(0, int(round(duration / self.model.time_step))),
                             self.time + duration)
+        settle_surfel_cuts(self._world)  # a frame's surfels follow this frame's cracks
         self.check_health()
         return steps
 

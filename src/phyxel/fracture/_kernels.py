@@ -132,14 +132,8 @@ def grid_candidates(points, reach, centres, radius, cells, cell, start, order, f
                         if fill:
                             out[base + found] = t
                         found += 1
-        if fill:  # insertion sort: candidates in triangle order, whatever the hashing
-            for a in range(base + 1, base + found):
-                value = out[a]
-                b = a - 1
-                while b >= base and out[b] > value:
-                    out[b + 1] = out[b]
-                    b -= 1
-                out[b + 1] = value
+        if fill:  # candidates in triangle order, whatever the hashing
+            out[base:base + found] = np.sort(out[base:base + found])
         else:
             offsets[p + 1] = found
 
@@ -391,3 +385,72 @@ def thin_front(nodes, closed, spacing, out_keep, out_corners):
             out_corners[removed, 2] = nxt
             removed += 1
     return removed
+
+
+@njit
+def crack_groups(triangle_crack, group, out_start):
+    """Split the triangles into runs of at most ``group`` consecutive triangles of one crack
+    (strips of one sweep: nearly flat and compact): run g holds triangles
+    out_start[g]:out_start[g+1] (out_start has room for t + 1 entries). Returns the count."""
+    t = triangle_crack.shape[0]
+    groups = 0
+    for q in range(t):
+        if groups == 0 or q - out_start[groups - 1] >= group \
+                or triangle_crack[out_start[groups - 1]] != triangle_crack[q]:
+            out_start[groups] = q
+            groups += 1
+    out_start[groups] = t
+    return groups
+
+
+@njit_parallel
+def group_bounds(triangles, start, out_plane, out_slab, out_box, out_sphere):
+    """Per triangle its plane (unnormalised normal n and offset n·v₀: out_plane (t, 4)); per
+    run of ``crack_groups`` a slab (unit normal m, the area-weighted mean of its triangles'
+    normals each turned to agree with its first, the smallest and largest m·v over its
+    vertices, and 1.0 where usable, 0.0 where the normals cancel), a bounding box (lo, hi)
+    and a bounding sphere (centre of the box, radius)."""
+    for g in prange(start.shape[0] - 1):
+        first, stop = start[g], start[g + 1]
+        for a in range(6):
+            out_slab[g, a] = 0.0
+        for a in range(3):
+            out_box[g, a], out_box[g, 3 + a] = np.inf, -np.inf
+        for q in range(first, stop):
+            tri = triangles[q]
+            e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
+            e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
+            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+            out_plane[q, 0], out_plane[q, 1], out_plane[q, 2] = nx, ny, nz
+            out_plane[q, 3] = nx * tri[0, 0] + ny * tri[0, 1] + nz * tri[0, 2]
+            sign = 1.0
+            if nx * out_plane[first, 0] + ny * out_plane[first, 1] \
+                    + nz * out_plane[first, 2] < 0.0:
+                sign = -1.0
+            out_slab[g, 0] += sign * nx
+            out_slab[g, 1] += sign * ny
+            out_slab[g, 2] += sign * nz
+            for v in range(3):
+                for a in range(3):
+                    out_box[g, a] = min(out_box[g, a], tri[v, a])
+                    out_box[g, 3 + a] = max(out_box[g, 3 + a], tri[v, a])
+        length = np.sqrt(out_slab[g, 0] ** 2 + out_slab[g, 1] ** 2 + out_slab[g, 2] ** 2)
+        if length > 0.0:
+            for a in range(3):
+                out_slab[g, a] /= length
+            out_slab[g, 3], out_slab[g, 4], out_slab[g, 5] = np.inf, -np.inf, 1.0
+        for a in range(3):
+            out_sphere[g, a] = 0.5 * (out_box[g, a] + out_box[g, 3 + a])
+        radius2 = 0.0
+        for q in range(first, stop):
+            for v in range(3):
+                d2 = 0.0
+                for a in range(3):
+                    d2 += (triangles[q, v, a] - out_sphere[g, a]) ** 2
+                radius2 = max(radius2, d2)
+                if out_slab[g, 5] != 0.0:
+                    d = out_slab[g, 0] * triangles[q, v, 0] + out_slab[g, 1] \
+                        * triangles[q, v, 1] + out_slab[g, 2] * triangles[q, v, 2]
+                    out_slab[g, 3] = min(out_slab[g, 3], d)
+                    out_slab[g, 4] = max(out_slab[g, 4], d)
+        out_sphere[g, 3] = np.sqrt(radius2)

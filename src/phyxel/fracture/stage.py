@@ -4,8 +4,8 @@ fracture surfaces, and adapt the shape functions to the cuts.
 
 Everything happens in rest space (DESIGN.md "Everything in rest space"). The work is local:
 only the nodes whose support reaches this step's swept triangles or the fronts get new
-transparency weights and shape functions, and only the surfels embedded near them are
-re-weighted.
+transparency weights and shape functions. The surfels near them are re-weighted when they
+are next read (``phyxel.fracture.surfel_cuts``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from phyxel.fracture.control import (
     crack_history,
@@ -29,10 +28,10 @@ from phyxel.fracture.propagation import classify, propagate_all
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
-from phyxel.fracture.surfels import emit_surfels, visibility_points
+from phyxel.fracture.surfel_cuts import near_nodes
+from phyxel.fracture.surfels import emit_surfels
 from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
-from phyxel.mls import _kernels as mls_kernels
-from phyxel.mls.transparency import cut_embedding, cut_neighborhood
+from phyxel.mls.transparency import cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
 
 __all__ = ["FractureEvents", "fracture_stage", "can_fracture", "add_notch", "all_cracks"]
@@ -235,6 +234,7 @@ def _join(world, keep: int, drop: int) -> None:
     surfaces[drop].triangles = np.zeros((0, 3, 3))
     for cuts in (world.pair_cuts, world.surfel_cuts):  # partly cut pairs follow the new front
         cuts.crack[cuts.crack == drop] = keep
+    world.pending_cuts.rename(drop, keep)
     log.info("crack %d merged into crack %d", drop, keep)
 
 
@@ -336,44 +336,20 @@ def _fill_faces(world, surface: CrackSurface, sheet: int, body: int) -> None:
 
 
 # --- adaptation of the discretisation -------------------------------------------------------
-def _near_nodes(world, centres: list[np.ndarray], swept: CrackSet) -> np.ndarray:
-    """(n,) bool the nodes within a support radius and a triangle's reach of the points
-    ``centres`` (one query point per cell of half a support radius: the changes are dense
-    and local)."""
-    nodes = world.nodes
-    near = np.zeros(nodes.count, bool)
-    centres = [c for c in centres if len(c)]
-    if not centres:
-        return near
-    cell = 0.5 * float(nodes.support_radius.max())
-    points = (np.unique(np.floor(np.concatenate(centres) / cell), axis=0) + 0.5) * cell
-    radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-    near[cKDTree(points).sparse_distance_matrix(world.rest_tree, radius,
-                                                output_type="ndarray")["j"]] = True
-    return near
-
-
 def _adapt(world, work: _StepWork) -> None:
-    """Transparency weights and shape functions of the nodes near this step's changes, the
-    embeddings of the surfels near them, new fracture surfels, raised thresholds. Only this
-    step's triangles are tested against node pairs; pairs cut partly before follow the
-    fronts through their recorded crossing points (``PairCuts``)."""
-    nodes, surfels = world.nodes, world.surfels
+    """Transparency weights and shape functions of the nodes near this step's changes, new
+    fracture surfels, raised thresholds; the surfel embeddings are cut when next read
+    (``surfel_cuts``). Only this step's triangles are tested against node pairs; pairs cut
+    partly before follow the fronts through their recorded crossing points (``PairCuts``)."""
+    nodes = world.nodes
     swept = work.swept(world)
     # the nodes near a change (this step's triangles or the fronts' nodes) take no new
     # cracks; the pairs to test against the triangles have a node within reach of one
-    near = _near_nodes(world, [t.mean(axis=1) for t in work.triangles] + work.points, swept)
-    tested = _near_nodes(world, [t.mean(axis=1) for t in work.triangles], swept)
+    near = near_nodes(world, [t.mean(axis=1) for t in work.triangles] + work.points, swept)
+    tested = near_nodes(world, [t.mean(axis=1) for t in work.triangles], swept)
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
                      swept, tested, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
-    # the surfels embedded in a node near the triangles: every surfel pair that can cross a
-    # swept triangle has its node within reach of one
-    embedded = world.embedding
-    seen = np.zeros(surfels.count, bool)
-    mls_kernels.rows_with_any(embedded.offsets, embedded.indices, tested, seen)
-    rows = np.flatnonzero(seen)
-    cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
-                  nodes.support_radius, swept, only=rows, cuts=world.surfel_cuts)
+    world.pending_cuts.add(work.triangles, work.cracks)
     emit_surfels(world, world.fronts, [_radius(world, f) for f in world.fronts],
                  [world.crack_surfaces[f.crack].normal for f in world.fronts])

@@ -16,13 +16,38 @@ import numpy as np
 from phyxel.fracture import _kernels
 from phyxel.mls import _kernels as mls_kernels
 
-__all__ = ["CrackSurface", "CrackSet", "planar_cut"]
+__all__ = ["CrackSurface", "CrackSet", "TriangleGroups", "planar_cut"]
 
 BLOCK = 8
 """Triangles per block of the block scan (``CrackSet.candidates`` with few triangles)."""
 BLOCK_SCAN = 2048
 """Up to this many triangles, candidates come from a scan over blocks of consecutive
 triangles (a step's swept triangles: a few hundred) instead of the hash grid."""
+GROUP = 16
+"""Triangles per run of ``CrackSet.groups``: neighbouring triangles of one crack (a patch,
+nearly flat and compact), few enough that a segment misses most runs' slabs and spheres,
+enough that the run tests cost little per triangle."""
+
+
+@dataclass
+class TriangleGroups:
+    """The triangles in compact runs of one crack, for the segment tests of the transparency
+    method (``mls._kernels.transparency_weights``): ``triangles`` and ``crack`` are the
+    triangles in run order (``order`` into the set's), run g holds start[g]:start[g+1];
+    plane (t, 4) per triangle (unnormalised normal, offset); per run a slab (unit normal, lo,
+    hi, usable), a box (lo, hi) and a sphere (centre, radius)."""
+
+    order: np.ndarray
+    triangles: np.ndarray
+    crack: np.ndarray
+    start: np.ndarray
+    plane: np.ndarray
+    slab: np.ndarray
+    box: np.ndarray
+    sphere: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start) - 1
 
 
 @dataclass
@@ -89,6 +114,8 @@ class CrackSet:
         self._grids: dict[float, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._block_spheres: tuple[np.ndarray, np.ndarray] | None = None
         self._segment_grids: dict[float, tuple] = {}
+        self._groups: TriangleGroups | None = None
+        self._group_grids: dict[float, tuple] = {}
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -135,6 +162,59 @@ class CrackSet:
                                      start, order, True, offsets, out)
         return offsets, out, counts > 0
 
+    def groups(self) -> TriangleGroups:
+        """The triangles of each crack in Z-order of their centres (so that runs are compact
+        patches, not the long strips of one sweep), in runs of at most GROUP, bounded."""
+        if self._groups is None:
+            t = len(self.triangles)
+            order = np.lexsort((_morton(self.centres), self.crack))
+            triangles = np.ascontiguousarray(self.triangles[order])
+            crack = np.ascontiguousarray(self.crack[order])
+            start = np.zeros(t + 1, np.int64)
+            count = _kernels.crack_groups(crack, GROUP, start)
+            start = start[: count + 1].copy()
+            groups = TriangleGroups(order, triangles, crack, start, np.zeros((t, 4)),
+                                    np.zeros((count, 6)), np.zeros((count, 6)),
+                                    np.zeros((count, 4)))
+            if t:
+                _kernels.group_bounds(triangles, start, groups.plane, groups.slab,
+                                      groups.box, groups.sphere)
+            self._groups = groups
+        return self._groups
+
+    def group_candidates(self, points: np.ndarray,
+                         radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CSR (offsets, indices) of the runs of ``groups`` whose bounding sphere comes within
+        the radius (scalar or per point) of each point, in increasing order (so their
+        triangles are too), and the (m,) bool mask of points with any."""
+        points = np.ascontiguousarray(points, float).reshape(-1, 3)
+        m = len(points)
+        groups = self.groups()
+        if len(groups) == 0 or m == 0:
+            return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
+        reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
+        centres = np.ascontiguousarray(groups.sphere[:, :3])
+        radii = np.ascontiguousarray(groups.sphere[:, 3])
+        # cells of half the search span or more: a query scans 3–5 cells a side
+        span = 0.5 * (float(reach.max()) + float(radii.max()))
+        cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
+        if cell not in self._group_grids:
+            size = 1 << max(4, int(np.ceil(np.log2(2 * len(groups)))))
+            cells, start, order = np.zeros((len(groups), 3), np.int64), \
+                np.zeros(size + 1, np.int64), np.zeros(len(groups), np.int64)
+            _kernels.hash_grid(centres, cell, size, cells, start, order)
+            self._group_grids[cell] = (cells, start, order)
+        cells, start, order = self._group_grids[cell]
+        offsets = np.zeros(m + 1, np.int64)
+        _kernels.grid_candidates(points, reach, centres, radii, cells, cell, start, order,
+                                 False, offsets, np.zeros(0, np.int64))
+        counts = offsets[1:].copy()
+        np.cumsum(counts, out=offsets[1:])
+        out = np.zeros(int(offsets[-1]), np.int64)
+        _kernels.grid_candidates(points, reach, centres, radii, cells, cell, start, order,
+                                 True, offsets, out)
+        return offsets, out, counts > 0
+
     def segment_grid(self, cell: float) -> tuple:
         """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
         at least ``cell`` [m] (and at most 64 per axis): (lo, cell, dims, start, items)."""
@@ -157,6 +237,24 @@ class CrackSet:
             _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
             self._block_spheres = (centre, spread)
         return self._block_spheres
+
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    """The 10 low bits of v (int64) moved to every third bit."""
+    v = (v | (v << 16)) & 0x030000FF
+    v = (v | (v << 8)) & 0x0300F00F
+    v = (v | (v << 4)) & 0x030C30C3
+    return (v | (v << 2)) & 0x09249249
+
+
+def _morton(points: np.ndarray) -> np.ndarray:
+    """(m,) int64 Z-order codes of points on a 1024³ grid over their bounding box."""
+    if len(points) == 0:
+        return np.zeros(0, np.int64)
+    lo = points.min(axis=0)
+    extent = max(float((points.max(axis=0) - lo).max()), 1e-300)
+    q = np.minimum(((points - lo) * (1023.0 / extent)).astype(np.int64), 1023)
+    return _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << 1) | (_spread_bits(q[:, 2]) << 2)
 
 
 def planar_cut(point, normal, half_size: float, front=None) -> CrackSurface:

@@ -36,6 +36,7 @@ import logging
 
 import numpy as np
 
+from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.geometry.point_shape import PointSetShape
 from phyxel.mechanics.ductile import ductile_stage, hencky_norm
 from phyxel.mechanics.forces import displacement_gradients
@@ -132,6 +133,7 @@ def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
 
 def rereference(world, bodies: list[int]) -> None:
     """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
+    settle_surfel_cuts(world)  # the surfels move with the field of this step's cracks
     nodes, surfels = world.nodes, world.surfels
     members = np.isin(nodes.body, bodies)
     rows = np.flatnonzero(members)

@@ -354,6 +354,19 @@ def front_distance(x, first, stop, bound, segments, lo, cell, dims, start, items
 
 
 @njit(inline="always")
+def _segment_point_distance2(p, q, c):
+    """Squared distance from point c[:3] to the segment p→q."""
+    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    cx, cy, cz = c[0] - p[0], c[1] - p[1], c[2] - p[2]
+    length2 = dx * dx + dy * dy + dz * dz
+    t = 0.0
+    if length2 > 0.0:
+        t = min(1.0, max(0.0, (cx * dx + cy * dy + cz * dz) / length2))
+    ex, ey, ez = cx - t * dx, cy - t * dy, cz - t * dz
+    return ex * ex + ey * ey + ez * ez
+
+
+@njit(inline="always")
 def _segment_hits_triangle(p, q, tri, out_point):
     """segment_triangle without temporaries, after an axis-aligned box reject: the
     parameter t ∈ [0, 1] where segment p→q meets triangle tri (3, 3), or −1."""
@@ -387,146 +400,83 @@ def _segment_hits_triangle(p, q, tri, out_point):
     return t
 
 
-@njit
-def _candidate_slabs(candidates, first, count, triangles, triangle_crack, plane, group,
-                     crack_of, reference, slab):
-    """Group the candidates candidates[first:first+count] by crack: group[q] per
-    candidate, slab[g] = unit normal n (the area-weighted mean of the group's triangle
-    normals, each turned to agree with the group's first), the smallest and largest n·v over
-    the group's vertices, and 1.0 where the slab is usable (0.0: the normals cancelled).
-    Scratch arrays of at least ``count`` rows; returns the number of groups."""
-    groups = 0
-    for q in range(count):
-        c = triangle_crack[candidates[first + q]]
-        g = 0
-        while g < groups and crack_of[g] != c:
-            g += 1
-        if g == groups:
-            crack_of[g] = c
-            reference[g] = q
-            for a in range(6):
-                slab[g, a] = 0.0
-            groups += 1
-        group[q] = g
-        r = reference[g]
-        sign = 1.0
-        if plane[q, 0] * plane[r, 0] + plane[q, 1] * plane[r, 1] + plane[q, 2] * plane[r, 2] < 0.0:
-            sign = -1.0
-        for a in range(3):
-            slab[g, a] += sign * plane[q, a]
-    for g in range(groups):
-        length = np.sqrt(slab[g, 0] ** 2 + slab[g, 1] ** 2 + slab[g, 2] ** 2)
-        if length > 0.0:
-            for a in range(3):
-                slab[g, a] /= length
-            slab[g, 3], slab[g, 4], slab[g, 5] = np.inf, -np.inf, 1.0
-    for q in range(count):
-        g = group[q]
-        if slab[g, 5] == 0.0:
-            continue
-        tri = triangles[candidates[first + q]]
-        for v in range(3):
-            d = slab[g, 0] * tri[v, 0] + slab[g, 1] * tri[v, 1] + slab[g, 2] * tri[v, 2]
-            slab[g, 3] = min(slab[g, 3], d)
-            slab[g, 4] = max(slab[g, 4], d)
-    return groups
-
-
 CHUNKS = 64
-"""Rows of a CSR are processed in this many chunks (each with its own scratch arrays)."""
+"""Rows of a CSR are processed in this many chunks."""
 
 
 @njit_parallel
 def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
-                         triangles, triangle_crack, front_segments, front_offsets, kappa,
-                         source_mask, weight_inout, cut_crack, cut_point, grid_lo, grid_cell,
-                         grid_dims, grid_start, grid_items):
+                         group_start, plane, slab, box, sphere, triangles, triangle_crack,
+                         front_segments, front_offsets, kappa, source_mask, weight_inout,
+                         cut_crack, cut_point, grid_lo, grid_cell, grid_dims, grid_start,
+                         grid_items):
     """Transparency weights for the pairs (p, j) of a CSR over sources p (Organ et al. 1996;
     Pauly et al. 2005, §2.1): if the segment P_p→X_j crosses a crack surface at x_s, at
     distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
     the most opaque crossing counts, and weights only ever decrease (cuts never heal); a
     crack with no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings
-    P = surfels and h_pair = h_j. ``candidates`` (CSR per source) lists the triangles to test
-    for source p; the front segments of crack c are
+    P = surfels and h_pair = h_j.
+
+    The triangles come in runs (``CrackSet.groups``: group_start, per-triangle plane, per-run
+    slab, box and sphere); ``candidates`` (CSR per source, increasing) lists the runs to test
+    for source p. A pair skips a run when both its ends lie beyond the same face of the run's
+    slab, or its segment misses the run's box or sphere, and a triangle when both ends lie
+    strictly on one side of its plane. The front segments of crack c are
     ``front_segments[front_offsets[c]:front_offsets[c+1]]``. A pair left partly cut records
     its crack and x_s in ``cut_crack``/``cut_point`` (so later front motion can update it
     without new segment tests); a pair cut fully gets cut_crack = −1. d_s is found through
     ``segment_grid`` (grid_*), with cells of at least κ h/2: beyond that ω' = 0 anyway."""
     m = offsets.shape[0] - 1
-    most = 0
-    for p in range(m):
-        most = max(most, candidate_offsets[p + 1] - candidate_offsets[p])
     chunks = min(m, CHUNKS)
     for chunk in prange(chunks):
         hit = np.empty(3)
-        plane = np.empty((most, 4))
-        side = np.empty(most)
-        group = np.empty(most, np.int64)
-        crack_of = np.empty(most, np.int64)
-        reference = np.empty(most, np.int64)
-        slab = np.empty((most, 6))
-        side_p = np.empty(most)
-        skip = np.zeros(most, np.bool_)
         for p in range(chunk * m // chunks, (chunk + 1) * m // chunks):
-            if not source_mask[p]:
+            if not source_mask[p] or candidate_offsets[p + 1] == candidate_offsets[p]:
                 continue
-            first = candidate_offsets[p]
-            count = candidate_offsets[p + 1] - first
-            if count == 0:
-                continue
-            _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates,
-                         triangles, triangle_crack, front_segments, front_offsets, kappa,
-                         weight_inout, cut_crack, cut_point, hit, plane, side, group,
-                         crack_of, reference, slab, side_p, skip, grid_lo, grid_cell,
-                         grid_dims, grid_start, grid_items)
+            for k in range(offsets[p], offsets[p + 1]):
+                if weight_inout[k] > 0.0:
+                    _pair_weight(p, k, indices[k], P, X, h_pair, candidate_offsets,
+                                 candidates, group_start, plane, slab, box, sphere,
+                                 triangles, triangle_crack, front_segments, front_offsets,
+                                 kappa, weight_inout, cut_crack, cut_point, hit, grid_lo,
+                                 grid_cell, grid_dims, grid_start, grid_items)
+
+
+@njit(inline="always")
+def _outside_run(p, x, g, slab, box, sphere, pad):
+    """True if segment p→x cannot meet a triangle of run g (slab, box or sphere apart)."""
+    if slab[g, 5] > 0.0:
+        s_p = slab[g, 0] * p[0] + slab[g, 1] * p[1] + slab[g, 2] * p[2]
+        s_x = slab[g, 0] * x[0] + slab[g, 1] * x[1] + slab[g, 2] * x[2]
+        if (s_p > slab[g, 4] + pad and s_x > slab[g, 4] + pad) \
+                or (s_p < slab[g, 3] - pad and s_x < slab[g, 3] - pad):
+            return True
+    for c in range(3):
+        if max(p[c], x[c]) < box[g, c] - pad or min(p[c], x[c]) > box[g, 3 + c] + pad:
+            return True
+    return _segment_point_distance2(p, x, sphere[g]) > (sphere[g, 3] + pad) ** 2
 
 
 @njit
-def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, triangles,
-                 triangle_crack, front_segments, front_offsets, kappa, weight_inout,
-                 cut_crack, cut_point, hit, plane, side, group, crack_of, reference, slab,
-                 side_p, skip, grid_lo, grid_cell, grid_dims, grid_start, grid_items):
-    """``transparency_weights`` for the pairs of source p (scratch arrays passed in)."""
-    # each candidate's plane (unnormalised normal, offset) and the side P_p is on: a
-    # pair whose node lies strictly on the same side cannot cross it
-    for q in range(count):
-        tri = triangles[candidates[first + q]]
-        e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
-        e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
-        nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-        plane[q, 0], plane[q, 1], plane[q, 2] = nx, ny, nz
-        plane[q, 3] = nx * tri[0, 0] + ny * tri[0, 1] + nz * tri[0, 2]
-        side[q] = nx * P[p, 0] + ny * P[p, 1] + nz * P[p, 2] - plane[q, 3]
-    # the candidates of one crack (this step's strip of it, nearly flat) lie in a slab
-    # lo ≤ n·x ≤ hi: a pair with both ends beyond the same face of the slab skips them all
-    groups = _candidate_slabs(candidates, first, count, triangles, triangle_crack, plane,
-                              group, crack_of, reference, slab)
-    for g in range(groups):
-        side_p[g] = slab[g, 0] * P[p, 0] + slab[g, 1] * P[p, 1] + slab[g, 2] * P[p, 2]
-    for k in range(offsets[p], offsets[p + 1]):
-        j = indices[k]
-        best = weight_inout[k]
-        if best <= 0.0:
+def _pair_weight(p, k, j, P, X, h_pair, candidate_offsets, candidates, group_start, plane,
+                 slab, box, sphere, triangles, triangle_crack, front_segments, front_offsets,
+                 kappa, weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell,
+                 grid_dims, grid_start, grid_items):
+    """``transparency_weights`` for pair k = (p, j)."""
+    best = weight_inout[k]
+    pad = 1e-6 * h_pair[k]
+    r = _distance(X[j], P[p]) / h_pair[k]
+    for qq in range(candidate_offsets[p], candidate_offsets[p + 1]):
+        g = candidates[qq]
+        if _outside_run(P[p], X[j], g, slab, box, sphere, pad):
             continue
-        pad = 1e-6 * h_pair[k]
-        clear = True
-        for g in range(groups):
-            s_x = slab[g, 0] * X[j, 0] + slab[g, 1] * X[j, 1] + slab[g, 2] * X[j, 2]
-            skip[g] = slab[g, 5] > 0.0 and (
-                (side_p[g] > slab[g, 4] + pad and s_x > slab[g, 4] + pad)
-                or (side_p[g] < slab[g, 3] - pad and s_x < slab[g, 3] - pad))
-            clear = clear and skip[g]
-        if clear:
-            continue
-        r = _distance(X[j], P[p]) / h_pair[k]
-        for q in range(count):
-            if skip[group[q]]:
+        for t in range(group_start[g], group_start[g + 1]):
+            side = plane[t, 0] * P[p, 0] + plane[t, 1] * P[p, 1] + plane[t, 2] * P[p, 2] \
+                - plane[t, 3]
+            s_j = plane[t, 0] * X[j, 0] + plane[t, 1] * X[j, 1] + plane[t, 2] * X[j, 2] \
+                - plane[t, 3]
+            if s_j * side > 0.0:
                 continue
-            s_j = plane[q, 0] * X[j, 0] + plane[q, 1] * X[j, 1] + plane[q, 2] * X[j, 2] \
-                - plane[q, 3]
-            if s_j * side[q] > 0.0:
-                continue
-            t = candidates[first + q]
             if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
                 continue
             crack = triangle_crack[t]
@@ -542,8 +492,9 @@ def _row_weights(p, first, count, offsets, indices, P, X, h_pair, candidates, tr
                 for c in range(3):
                     cut_point[k, c] = hit[c]
             if best <= 0.0:
-                break
-        weight_inout[k] = best
+                weight_inout[k] = best
+                return
+    weight_inout[k] = best
 
 
 @njit_parallel

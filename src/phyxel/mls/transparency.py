@@ -69,9 +69,20 @@ def _front_grid(cracks: CrackSet, h: np.ndarray) -> tuple:
     return cracks.segment_grid(0.25 * KAPPA * h_max)
 
 
+def _segment_tests(offsets, indices, P, X, h_pair, cand_offsets, cand, cracks: CrackSet,
+                   sources, weights, cut_crack, cut_point, front_grid) -> None:
+    """``_kernels.transparency_weights`` with the runs of triangles of ``cracks``."""
+    groups = cracks.groups()
+    _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
+                                  groups.start, groups.plane, groups.slab, groups.box,
+                                  groups.sphere, groups.triangles, groups.crack,
+                                  cracks.front_segments, cracks.front_offsets, KAPPA, sources,
+                                  weights, cut_crack, cut_point, *front_grid)
+
+
 def _candidate_csr(cracks: CrackSet, P: np.ndarray, reach: np.ndarray, rows: np.ndarray,
                    m: int):
-    sub_offsets, sub_cand, has = cracks.candidates(P[rows], reach[rows])
+    sub_offsets, sub_cand, has = cracks.group_candidates(P[rows], reach[rows])
     counts = np.zeros(m, np.int64)
     counts[rows] = np.diff(sub_offsets)
     offsets = np.zeros(m + 1, np.int64)
@@ -94,10 +105,8 @@ def cut_pairs(cracks: CrackSet, offsets, indices, P, X, h_pair, reach, weights: 
     cand_offsets, cand, near = _candidate_csr(cracks, P, np.broadcast_to(reach, (m,)), rows, m)
     if cuts is None:
         cuts = PairCuts.empty(len(indices))
-    _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
-                                  cracks.triangles, cracks.crack, cracks.front_segments,
-                                  cracks.front_offsets, KAPPA, near, weights, cuts.crack,
-                                  cuts.point, *_front_grid(cracks, h_pair))
+    _segment_tests(offsets, indices, P, X, h_pair, cand_offsets, cand, cracks, near, weights,
+                   cuts.crack, cuts.point, _front_grid(cracks, h_pair))
 
 
 def visible_from_anchor(nbr: Neighborhood, offsets: np.ndarray, nodes: np.ndarray,
@@ -190,7 +199,7 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
         # this step's triangles against the pairs of the surfels near one only (a sub-CSR)
         probe = np.ascontiguousarray(visible_from(rows), float).reshape(-1, 3)
         reach = np.full(len(rows), float(support_radius.max()))
-        cand_offsets, cand, has = cracks.candidates(probe, reach)
+        cand_offsets, cand, has = cracks.group_candidates(probe, reach)
         if has.any():
             keep = np.flatnonzero(has)
             rows, probe = rows[keep], probe[keep]
@@ -207,12 +216,10 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
             sub_raw = raw[pair]
             # the kernel writes a pair's crack and crossing only where it lowers the weight
             sub_crack, sub_point = np.full(len(pair), -1, np.int32), np.zeros((len(pair), 3))
-            _kernels.transparency_weights(sub_offsets, sub_indices, probe, rest_position,
-                                          support_radius[sub_indices], cand_offsets, cand,
-                                          cracks.triangles, cracks.crack, cracks.front_segments,
-                                          cracks.front_offsets, KAPPA,
-                                          np.ones(len(rows), bool), sub_raw, sub_crack,
-                                          sub_point, *_front_grid(cracks, support_radius))
+            _segment_tests(sub_offsets, sub_indices, probe, rest_position,
+                           support_radius[sub_indices], cand_offsets, cand, cracks,
+                           np.ones(len(rows), bool), sub_raw, sub_crack, sub_point,
+                           _front_grid(cracks, support_radius))
             lowered = np.flatnonzero(sub_raw != raw[pair])
             changed = pair[lowered]
             raw[changed] = sub_raw[lowered]

@@ -27,6 +27,7 @@ import numpy as np
 
 from phyxel.fracture.queries import crack_crossings
 from phyxel.fracture.surface import CrackSet
+from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.integrate import timestep
 from phyxel.mechanics import _kernels as mech
 from phyxel.mls._kernels import displacement_gradients as field_gradients
@@ -179,6 +180,7 @@ def resample(world, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     until every checked node above the minimum radius has Ω ≥ min(Ω_min, initial Ω) or
     MAX_PASSES ran out. Returns the parent of each added node (the added nodes are the last
     rows, in order)."""
+    settle_surfel_cuts(world)  # the embeddings carried over must be cut first
     start = world.nodes.count
     lineage = []
     for _ in range(MAX_PASSES):

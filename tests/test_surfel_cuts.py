@@ -1,0 +1,77 @@
+"""Surfel re-cuts deferred until the surfels are read (``phyxel.fracture.surfel_cuts``), and
+the runs of crack triangles the segment tests go through (``CrackSet.groups``).
+
+The surfel weights after a run of fracture updates must be those of the definition (Pauly et
+al. 2005, §2.1, Fig. 4) for the cracks as they are now: the uncut embedding cut afresh by
+every crack triangle, with d_s from the current fronts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel import Simulation
+from phyxel.fracture.surface import GROUP, CrackSet, CrackSurface
+from phyxel.fracture.surfels import visibility_points
+from phyxel.mls.embedding import build_embedding
+from phyxel.mls.transparency import transparent_weights
+from tests.test_fracture import _bar_scene
+
+
+def test_deferred_surfel_cuts_equal_the_definition_for_the_current_cracks():
+    sim = Simulation(_bar_scene((0.0, 0.0, 0.0), 0.035))
+    w = sim._world
+    for _ in range(sim.model.frames):  # until the penny crack reaches the surface
+        for _ in range(sim.model.substeps):
+            sim.step()
+        if w.fronts and not w.fronts[0].closed:
+            break
+    assert sum(len(t) for t in w.pending_cuts.triangles) > 500  # many updates deferred
+    sim.advance(0.0)  # a read: settles the cuts
+    assert not w.pending_cuts
+    surfels, nodes = w.surfels, w.nodes
+    count = w.boundary_surfels  # (fracture surfels see their own side by construction)
+    base = build_embedding(surfels.rest_position[:count], surfels.body[:count],
+                           nodes.rest_position, nodes.support_radius, nodes.body)
+    embedding = w.embedding
+    pairs = embedding.offsets[count]
+    np.testing.assert_array_equal(base.indices, embedding.indices[:pairs])
+    expected = transparent_weights(CrackSet(w.crack_surfaces), base.offsets, base.indices,
+                                   visibility_points(surfels, np.arange(count)),
+                                   nodes.rest_position, nodes.support_radius[base.indices],
+                                   float(nodes.support_radius.max()), base.raw)
+    lowered = expected < base.raw
+    assert lowered.sum() > 1000 and (lowered & (expected > 0)).sum() > 200  # cut and partly
+    np.testing.assert_allclose(embedding.raw[:pairs], expected, rtol=0, atol=1e-12)
+
+
+def test_triangle_runs_hold_each_triangle_once_in_one_crack_and_bound_it():
+    rng = np.random.default_rng(3)
+    surfaces = []
+    for _ in range(3):
+        centre = rng.uniform(-1, 1, 3)
+        corners = centre + rng.normal(0, 0.05, (int(rng.integers(20, 90)), 3, 3))
+        surfaces.append(CrackSurface(corners))
+    cracks = CrackSet(surfaces)
+    groups = cracks.groups()
+    assert len(groups) >= len(cracks) // GROUP
+    np.testing.assert_array_equal(np.sort(groups.order), np.arange(len(cracks)))
+    np.testing.assert_array_equal(groups.triangles, cracks.triangles[groups.order])
+    pad = 1e-12
+    for g in range(len(groups)):
+        rows = slice(groups.start[g], groups.start[g + 1])
+        assert 1 <= rows.stop - rows.start <= GROUP
+        assert len(np.unique(groups.crack[rows])) == 1
+        vertices = groups.triangles[rows].reshape(-1, 3)
+        assert np.all(vertices >= groups.box[g, :3] - pad)
+        assert np.all(vertices <= groups.box[g, 3:] + pad)
+        centre, radius = groups.sphere[g, :3], groups.sphere[g, 3]
+        assert np.all(np.linalg.norm(vertices - centre, axis=1) <= radius + pad)
+        if groups.slab[g, 5]:
+            along = vertices @ groups.slab[g, :3]
+            assert np.all(along >= groups.slab[g, 3] - pad)
+            assert np.all(along <= groups.slab[g, 4] + pad)
+        t = groups.triangles[rows]
+        normal = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        np.testing.assert_allclose(groups.plane[rows, :3], normal, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(groups.plane[rows, 3],
+                                   np.einsum("ij,ij->i", normal, t[:, 0]), atol=1e-15)
