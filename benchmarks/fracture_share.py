@@ -36,6 +36,8 @@ def main():
     parser.add_argument("scene", nargs="?", type=Path, default=ROOT / "scenes" / "plate_drop.toml")
     parser.add_argument("--frames", type=int, default=12)
     parser.add_argument("--profile", action="store_true", help="profile the fracture stage")
+    parser.add_argument("--sort", default="tottime", help="profile order (cProfile key)")
+    parser.add_argument("--lines", type=int, default=16, help="profile lines shown")
     args = parser.parse_args()
     sim = Simulation(load_scene(args.scene))
     spent = [0.0]
@@ -78,7 +80,7 @@ def main():
     if not args.profile:
         return
     text = io.StringIO()
-    pstats.Stats(profile, stream=text).sort_stats("tottime").print_stats(16)
+    pstats.Stats(profile, stream=text).sort_stats(args.sort).print_stats(args.lines)
     console.print(text.getvalue())
 
 

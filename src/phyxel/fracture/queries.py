@@ -24,12 +24,10 @@ def boundary_gradient(geometry, points: np.ndarray, step: float) -> np.ndarray:
     points = np.asarray(points, float).reshape(-1, 3)
     if getattr(geometry, "exact_closest_point", False):
         return geometry.closest_point(points)[2]
-    grad = np.empty_like(points)
-    for axis in range(3):
-        offset = np.zeros(3)
-        offset[axis] = step
-        grad[:, axis] = (geometry.signed_distance(points + offset)
-                         - geometry.signed_distance(points - offset))
+    offsets = step * np.concatenate([np.eye(3), -np.eye(3)])  # one query for all six
+    phi = geometry.signed_distance((points[None] + offsets[:, None]).reshape(-1, 3))
+    phi = phi.reshape(6, len(points))
+    grad = (phi[:3] - phi[3:]).T
     norm = np.linalg.norm(grad, axis=1, keepdims=True)
     return np.divide(grad, norm, out=np.zeros_like(grad), where=norm > 0)
 

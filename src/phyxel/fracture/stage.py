@@ -345,8 +345,8 @@ def _adapt(world, work: _StepWork) -> None:
     swept = work.swept(world)
     # the nodes near a change (this step's triangles or the fronts' nodes) take no new
     # cracks; the pairs to test against the triangles have a node within reach of one
-    near = near_nodes(world, [t.mean(axis=1) for t in work.triangles] + work.points, swept)
-    tested = near_nodes(world, [t.mean(axis=1) for t in work.triangles], swept)
+    tested, near = near_nodes(world, [t.mean(axis=1) for t in work.triangles], swept,
+                              more=work.points)
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
                      swept, tested, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)

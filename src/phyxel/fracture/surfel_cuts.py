@@ -61,21 +61,28 @@ class PendingCuts:
         return triangles, cracks
 
 
-def near_nodes(world, centres: list[np.ndarray], swept: CrackSet) -> np.ndarray:
+def near_nodes(world, centres: list[np.ndarray], swept: CrackSet,
+               more: list[np.ndarray] | None = None):
     """(n,) bool the nodes within a support radius and a triangle's reach of the points
     ``centres`` (one query point per cell of half a support radius: the changes are dense
-    and local)."""
+    and local); with ``more`` points, also the mask of the nodes near those or the centres,
+    from the same query."""
     nodes = world.nodes
-    near = np.zeros(nodes.count, bool)
-    centres = [c for c in centres if len(c)]
-    if not centres:
-        return near
-    cell = 0.5 * float(nodes.support_radius.max())
-    points = (np.unique(np.floor(np.concatenate(centres) / cell), axis=0) + 0.5) * cell
-    radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-    near[cKDTree(points).sparse_distance_matrix(world.rest_tree, radius,
-                                                output_type="ndarray")["j"]] = True
-    return near
+    groups = [np.concatenate(c) if c else np.zeros((0, 3))
+              for c in ([c for c in centres if len(c)], [m for m in more or [] if len(m)])]
+    masks = [np.zeros(nodes.count, bool), np.zeros(nodes.count, bool)]
+    if len(groups[0]) + len(groups[1]):
+        cell = 0.5 * float(nodes.support_radius.max())
+        keys = np.floor(np.concatenate(groups) / cell)
+        extra = np.repeat([False, True], [len(groups[0]), len(groups[1])])
+        keys = np.unique(np.column_stack([keys, extra]), axis=0)  # (cell, from ``more``)
+        points = (keys[:, :3] + 0.5) * cell
+        radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
+        pairs = cKDTree(points).sparse_distance_matrix(world.rest_tree, radius,
+                                                       output_type="ndarray")
+        masks[0][pairs["j"][keys[pairs["i"], 3] == 0]] = True
+        masks[1][pairs["j"]] = True
+    return masks[0] if more is None else (masks[0], masks[1])
 
 
 def settle_surfel_cuts(world) -> None:
