@@ -307,7 +307,9 @@ class Simulation:
     # --- diagnostics ----------------------------------------------------------------------
     def energy(self) -> dict[str, float]:
         """Kinetic, elastic (incl. volume and stabilisation) and gravitational energy [J] of
-        the current state."""
+        the current state. Rigid fragments (§6) store no elastic energy: they keep their
+        shape and feel no elastic forces (the few nodes of a chip do not define a strain;
+        what such a piece held when it turned rigid is dropped)."""
         w = self._world
         nodes = w.nodes
         if w.scratch is None:
@@ -317,7 +319,9 @@ class Simulation:
         kinetic = 0.5 * float(np.sum(nodes.mass * np.einsum("ij,ij->i", nodes.velocity,
                                                               nodes.velocity)))
         gravity = -float(np.sum(nodes.mass * (nodes.position @ self.model.gravity)))
-        elastic = float(w.scratch.energy.sum())
+        deforming = np.ones(nodes.count, bool)
+        deforming[force_topology(w).rigid_members] = False
+        elastic = float(w.scratch.energy[deforming].sum())
         return {"kinetic": kinetic, "elastic": elastic, "gravity": gravity,
                 "total": kinetic + elastic + gravity}
 
