@@ -377,19 +377,39 @@ def test_pieces_born_pressed_together_are_not_fired_apart():
     assert worst <= e0 * (1.0 + 1e-3), (worst, e0)
 
 
-def test_surfel_prefilter_keeps_every_surfel_within_reach():
-    """The cell prefilter of the contact planes keeps a superset of the surfels within the
-    search radius of the nodes (it only saves a tree over all of a body's surfels)."""
+def test_surfels_near_a_node_are_those_of_its_body_within_reach_in_order():
+    """The contact planes' surfel search (a kept grid of the surfels) finds exactly the
+    surfels of the node's body within its radius, in increasing order, also after surfels
+    were appended."""
+    from types import SimpleNamespace
+
     from scipy.spatial import cKDTree
 
-    from phyxel.contact.topology import _near_cells
+    from phyxel.contact.surfel_grid import surfels_near
 
     rng = np.random.default_rng(4)
-    points = rng.uniform(-1.0, 1.0, (50000, 3))
-    centres = rng.uniform(-1.2, 1.2, (40, 3))
-    radius = 0.09
-    kept = _near_cells(points, centres, radius)
-    within = np.zeros(len(points), bool)
-    within[np.concatenate(cKDTree(points).query_ball_point(centres, radius)).astype(int)] = True
-    assert within.any() and not (within & ~kept).any()
-    assert kept.sum() < 0.2 * len(points)
+    count = 20000
+    surfels = SimpleNamespace(rest_position=rng.uniform(-1.0, 1.0, (count, 3)),
+                              body=rng.integers(0, 2, count), count=count)
+    nodes = SimpleNamespace(rest_position=rng.uniform(-1.2, 1.2, (60, 3)),
+                            body=rng.integers(0, 2, 60))
+    world = SimpleNamespace(surfels=surfels, nodes=nodes, contact_grid=None, rereferences=0)
+    rows = np.arange(0, 60, 2)
+    reach = rng.uniform(0.1, 0.2, len(rows))
+    for grow in (False, True):
+        if grow:  # new surfels appended: the grid is extended
+            more = rng.uniform(-1.0, 1.0, (3000, 3))
+            surfels.rest_position = np.concatenate([surfels.rest_position, more])
+            surfels.body = np.concatenate([surfels.body, rng.integers(0, 2, 3000)])
+            surfels.count = len(surfels.body)
+        offsets, near = surfels_near(world, rows, reach)
+        tree = cKDTree(surfels.rest_position)
+        found = 0
+        for s, i in enumerate(rows):
+            within = np.array(sorted(tree.query_ball_point(nodes.rest_position[i], reach[s])),
+                              np.int64)
+            within = within[surfels.body[within] == nodes.body[i]] if len(within) else within
+            np.testing.assert_array_equal(near[offsets[s]:offsets[s + 1]], within)
+            found += len(within)
+        assert found > 300
+        assert world.contact_grid.count == surfels.count

@@ -80,6 +80,7 @@ class World:
     rereferences: int = 0
     measured_mass: float | None = None
     pending_cuts: PendingCuts = field(default_factory=PendingCuts)
+    contact_grid: object = None
 
     def __post_init__(self):
         if self.pair_cuts is None:

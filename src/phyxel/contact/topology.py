@@ -23,6 +23,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
+from phyxel.contact.surfel_grid import surfels_near
 from phyxel.fracture.stage import all_cracks
 from phyxel.integrate._kernels import RIGID
 
@@ -208,29 +209,12 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
         depth = np.full((n, _kernels.PLANES), np.inf)
         normal = np.zeros((n, _kernels.PLANES, 3))
     depth[rows], normal[rows] = np.inf, 0.0
-    for body in np.unique(nodes.body[rows]):
-        mine = rows[nodes.body[rows] == body]
-        own = np.flatnonzero(surfels.body == body)
-        reach = SURFEL_SEARCH * nodes.spacing[mine]
-        if len(own) == 0:
-            continue
-        # only the surfels in grid cells next to these nodes (a tree over all of a body's
-        # surfels, rebuilt at every crack update, cost 150 ms with the paper's 250k surfels)
-        own = own[_near_cells(surfels.rest_position[own], nodes.rest_position[mine],
-                              float(reach.max()))]
-        if len(own) == 0:
-            continue
-        # every (node, surfel) pair within the largest search radius, found in C, then each
-        # node's own radius applied
-        pairs = cKDTree(nodes.rest_position[mine]).sparse_distance_matrix(
-            cKDTree(surfels.rest_position[own]), float(reach.max()), output_type="ndarray")
-        pairs = pairs[pairs["v"] <= reach[pairs["i"]]]
-        pairs = pairs[np.lexsort((pairs["j"], pairs["i"]))]
-        offsets = np.zeros(len(mine) + 1, np.int64)
-        np.cumsum(np.bincount(pairs["i"], minlength=len(mine)), out=offsets[1:])
-        _kernels.select_planes(nodes.rest_position, mine.astype(np.int64), offsets,
-                               own[pairs["j"]].astype(np.int64), surfels.rest_position,
-                               surfels.rest_normal, nodes.spacing, normal, depth)
+    if surfels.count:
+        # every surfel of the node's body within its search radius, in surfel order
+        offsets, near = surfels_near(world, rows, SURFEL_SEARCH * nodes.spacing[rows])
+        _kernels.select_planes(nodes.rest_position, rows.astype(np.int64), offsets, near,
+                               surfels.rest_position, surfels.rest_normal, nodes.spacing,
+                               normal, depth)
     nbr = world.neighborhood
     cut = nbr.transparency_weight <= 0.0
     if cut.any() and world.crack_surfaces:
@@ -244,26 +228,6 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
             _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), offsets,
                                       cand, cracks.triangles, nodes.spacing, normal, depth)
     return depth, normal
-
-
-def _near_cells(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
-    """(p,) bool: the points in the cells of edge ``radius`` that hold or touch a cell of
-    one of ``centres`` — every point within ``radius`` of a centre, and some more."""
-    lo = np.minimum(points.min(axis=0), centres.min(axis=0)) - radius
-    span = 1 << 20
-
-    def keys(cells):
-        return (cells[..., 0] * span + cells[..., 1]) * span + cells[..., 2]
-
-    around = np.floor((centres - lo) / radius).astype(np.int64)[:, None, :] + _NEIGHBOUR_CELLS
-    wanted = np.unique(keys(around))
-    found = keys(np.floor((points - lo) / radius).astype(np.int64))
-    at = np.minimum(np.searchsorted(wanted, found), len(wanted) - 1)
-    return wanted[at] == found
-
-
-_NEIGHBOUR_CELLS = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"),
-                            axis=-1).reshape(1, 27, 3)
 
 
 def _refresh_planes(world, top: Topology, state) -> None:

@@ -196,22 +196,26 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
                                      support_radius[indices[pairs]], raw)
             touched.append(embedding.source()[moved])
     if len(rows) and len(cracks):
-        # this step's triangles against the pairs of the surfels near one only (a sub-CSR)
+        # this step's triangles against the pairs of the surfels near one only (a sub-CSR),
+        # each surfel searching only as far as its longest pair still uncut
         probe = np.ascontiguousarray(visible_from(rows), float).reshape(-1, 3)
-        reach = np.full(len(rows), float(support_radius.max()))
+        rows, probe, sub_offsets, pair = _sub_csr(offsets, rows, probe)
+        local = np.repeat(np.arange(len(rows)), np.diff(sub_offsets))
+        length = np.where(raw[pair] > 0.0, np.linalg.norm(
+            rest_position[indices[pair]] - probe[local], axis=1), 0.0)
+        reach = np.zeros(len(rows))
+        np.maximum.at(reach, local, length)
         cand_offsets, cand, has = cracks.group_candidates(probe, reach)
+        has &= reach > 0.0
         if has.any():
             keep = np.flatnonzero(has)
-            rows, probe = rows[keep], probe[keep]
             cand_counts = cand_offsets[keep + 1] - cand_offsets[keep]
             cand = cand[np.repeat(cand_offsets[keep] - np.cumsum(cand_counts) + cand_counts,
                                   cand_counts) + np.arange(cand_counts.sum())]
-            cand_offsets = np.zeros(len(rows) + 1, np.int64)
+            cand_offsets = np.zeros(len(keep) + 1, np.int64)
             np.cumsum(cand_counts, out=cand_offsets[1:])
-            counts = offsets[rows + 1] - offsets[rows]
-            sub_offsets = np.zeros(len(rows) + 1, np.int64)
-            np.cumsum(counts, out=sub_offsets[1:])
-            pair = np.repeat(offsets[rows] - sub_offsets[:-1], counts) + np.arange(sub_offsets[-1])
+            rows, probe, sub_offsets, pair = _sub_csr(offsets, rows[keep], probe[keep])
+            counts = np.diff(sub_offsets)
             sub_indices = indices[pair]
             sub_raw = raw[pair]
             # the kernel writes a pair's crack and crossing only where it lowers the weight
@@ -230,6 +234,16 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
     touched = np.unique(np.concatenate(touched))
     normalise(embedding, touched)
     return touched
+
+
+def _sub_csr(offsets: np.ndarray, rows: np.ndarray, probe: np.ndarray):
+    """The rows ``rows`` of a CSR as a CSR of their own: (rows, probe, sub_offsets, pair),
+    pair (nnz,) the positions of their entries in the full CSR."""
+    counts = offsets[rows + 1] - offsets[rows]
+    sub_offsets = np.zeros(len(rows) + 1, np.int64)
+    np.cumsum(counts, out=sub_offsets[1:])
+    pair = np.repeat(offsets[rows] - sub_offsets[:-1], counts) + np.arange(sub_offsets[-1])
+    return rows, probe, sub_offsets, pair
 
 
 def normalise(embedding: Embedding, rows: np.ndarray) -> None:

@@ -1,0 +1,79 @@
+"""A rest-space grid of the surfels, for the contact surface planes of nodes.
+
+The contact stage asks, for the nodes near each crack update, which surfels of their body
+lie within SURFEL_SEARCH node spacings (``topology._surface_planes``). Building search trees
+over the surfels at every call cost 0.19 s with the paper's 250k surfels, a hundred times
+per frame while cracks run; the surfels' rest positions change only at a re-reference, and
+new fracture surfels only add to them. So the grid (surfels sorted by the key of their cell)
+is kept, and rebuilt when the surfels are re-referenced or more were added (a sort of
+nearly sorted keys).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from phyxel.contact import _kernels
+
+__all__ = ["SurfelGrid", "surfels_near"]
+
+
+@dataclass
+class SurfelGrid:
+    """Surfels by grid cell of edge ``cell``: the sorted unique cell keys, their starts
+    into ``order``; built for ``count`` surfels at re-reference number ``version``."""
+
+    cell: float
+    count: int
+    version: int
+    point_keys: np.ndarray
+    keys: np.ndarray
+    starts: np.ndarray
+    order: np.ndarray
+
+    @classmethod
+    def build(cls, positions: np.ndarray, cell: float, version: int,
+              old: SurfelGrid | None = None) -> SurfelGrid:
+        """The grid of ``positions``; the keys of ``old``'s surfels are kept when only new
+        surfels were appended since."""
+        count = len(positions)
+        keys = np.empty(count, np.int64)
+        start = 0
+        if old is not None and old.cell == cell and old.version == version \
+                and old.count <= count:
+            keys[: old.count] = old.point_keys
+            start = old.count
+        _kernels.cell_keys(positions[start:], cell, keys[start:])
+        order = np.argsort(keys, kind="stable")
+        sorted_keys = keys[order]
+        unique, starts = np.unique(sorted_keys, return_index=True)
+        return cls(cell, count, version, keys, unique,
+                   np.append(starts, count).astype(np.int64), order.astype(np.int64))
+
+
+def surfels_near(world, nodes: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CSR (offsets, surfels) of the surfels of each node's body within reach[s] of node
+    nodes[s], in increasing order (rest space)."""
+    surfels = world.surfels
+    cell = float(max(reach.max(initial=0.0), 1e-12))
+    grid = world.contact_grid
+    version = world.rereferences
+    if grid is None or grid.cell < cell or grid.version != version \
+            or grid.count != surfels.count:
+        if grid is not None and grid.cell >= cell and grid.version == version:
+            cell = grid.cell  # the same cells: only the new surfels get keys
+        grid = world.contact_grid = SurfelGrid.build(surfels.rest_position, cell, version,
+                                                     grid)
+    X = world.nodes.rest_position
+    node_body = world.nodes.body[nodes].astype(np.int64)
+    offsets = np.zeros(len(nodes) + 1, np.int64)
+    args = (X, nodes.astype(np.int64), np.ascontiguousarray(reach, float), node_body,
+            grid.cell, grid.keys, grid.starts, grid.order, surfels.rest_position,
+            surfels.body.astype(np.int64))
+    _kernels.points_near(*args, False, offsets, np.zeros(0, np.int64))
+    np.cumsum(offsets[1:], out=offsets[1:])
+    out = np.zeros(int(offsets[-1]), np.int64)
+    _kernels.points_near(*args, True, offsets, out)
+    return offsets, out
