@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 from pathlib import Path
 
 from pydantic import BaseModel
@@ -12,9 +14,11 @@ DOC = (Path(__file__).resolve().parents[1] / "docs" / "scene-format.md").read_te
 
 
 def test_every_scene_key_is_documented():
-    models = [obj for obj in vars(scene).values()
+    modules = [importlib.import_module(f"{scene.__name__}.{info.name}")
+               for info in pkgutil.iter_modules(scene.__path__)]
+    models = [obj for module in modules for obj in vars(module).values()
               if isinstance(obj, type) and issubclass(obj, BaseModel) and obj.__module__ ==
-              scene.__name__ and not obj.__name__.startswith("_")]
+              module.__name__ and not obj.__name__.startswith("_")]
     assert len(models) > 10
     missing = [f"{model.__name__}.{name}" for model in models for name in model.model_fields
                if f"`{name}`" not in DOC]
