@@ -76,6 +76,17 @@ def _bucket(ix, iy, iz, size):
     return ((ix * 73856093) ^ (iy * 19349663) ^ (iz * 83492791)) & (size - 1)
 
 
+@njit(inline="always")
+def _spheres_apart(points, p, reach, centres, q, radius):
+    """Whether the ball of radius ``reach`` about points[p] misses the sphere of ``radius``
+    about centres[q] (squared centre distance > (reach + radius)²)."""
+    d2 = 0.0
+    for c in range(3):
+        d2 += (points[p, c] - centres[q, c]) ** 2
+    limit = reach + radius
+    return d2 > limit * limit
+
+
 @njit
 def hash_grid(centres, cell, size, out_cell, out_start, out_order):
     """Counting sort of points into ``size`` (a power of two) buckets of the cells of edge
@@ -123,11 +134,7 @@ def grid_candidates(points, reach, centres, radius, cells, cell, start, order, f
                         t = order[q]
                         if cells[t, 0] != ix or cells[t, 1] != iy or cells[t, 2] != iz:
                             continue  # another cell hashed to the same bucket
-                        d2 = 0.0
-                        for c in range(3):
-                            d2 += (points[p, c] - centres[t, c]) ** 2
-                        limit = reach[p] + radius[t]
-                        if d2 > limit * limit:
+                        if _spheres_apart(points, p, reach[p], centres, t, radius[t]):
                             continue
                         if fill:
                             out[base + found] = t
@@ -343,18 +350,10 @@ def block_candidates(points, reach, centres, radius, block, block_centre, block_
         found = 0
         base = offsets[p] if fill else 0
         for b in range(block_radius.shape[0]):
-            d2 = 0.0
-            for c in range(3):
-                d2 += (points[p, c] - block_centre[b, c]) ** 2
-            limit = reach[p] + block_radius[b]
-            if d2 > limit * limit:
+            if _spheres_apart(points, p, reach[p], block_centre, b, block_radius[b]):
                 continue
             for q in range(b * block, min(t, (b + 1) * block)):
-                d2 = 0.0
-                for c in range(3):
-                    d2 += (points[p, c] - centres[q, c]) ** 2
-                limit = reach[p] + radius[q]
-                if d2 > limit * limit:
+                if _spheres_apart(points, p, reach[p], centres, q, radius[q]):
                     continue
                 if fill:
                     out[base + found] = q
