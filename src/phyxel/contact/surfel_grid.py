@@ -5,8 +5,8 @@ lie within SURFEL_SEARCH node spacings (``topology._surface_planes``). Building 
 over the surfels at every call cost 0.19 s with the paper's 250k surfels, a hundred times
 per frame while cracks run; the surfels' rest positions change only at a re-reference, and
 new fracture surfels only add to them. So the grid (surfels sorted by the key of their cell)
-is kept, and rebuilt when the surfels are re-referenced or more were added (a sort of
-nearly sorted keys).
+is kept: new surfels are merged into it, and it is rebuilt when the surfels are
+re-referenced.
 """
 
 from __future__ import annotations
@@ -22,13 +22,14 @@ __all__ = ["SurfelGrid", "surfels_near"]
 
 @dataclass
 class SurfelGrid:
-    """Surfels by grid cell of edge ``cell``: the sorted unique cell keys, their starts
-    into ``order``; built for ``count`` surfels at re-reference number ``version``."""
+    """Surfels by grid cell of edge ``cell``: ``order`` the surfels sorted by cell key
+    (``sorted_keys``), the unique cell keys and their starts into ``order``; built for
+    ``count`` surfels at re-reference number ``version``."""
 
     cell: float
     count: int
     version: int
-    point_keys: np.ndarray
+    sorted_keys: np.ndarray
     keys: np.ndarray
     starts: np.ndarray
     order: np.ndarray
@@ -36,21 +37,26 @@ class SurfelGrid:
     @classmethod
     def build(cls, positions: np.ndarray, cell: float, version: int,
               old: SurfelGrid | None = None) -> SurfelGrid:
-        """The grid of ``positions``; the keys of ``old``'s surfels are kept when only new
-        surfels were appended since."""
+        """The grid of ``positions``; when only new surfels were appended since ``old`` (same
+        cells and re-reference), theirs are merged into its sorted order."""
         count = len(positions)
-        keys = np.empty(count, np.int64)
-        start = 0
         if old is not None and old.cell == cell and old.version == version \
                 and old.count <= count:
-            keys[: old.count] = old.point_keys
-            start = old.count
-        _kernels.cell_keys(positions[start:], cell, keys[start:])
-        order = np.argsort(keys, kind="stable")
-        sorted_keys = keys[order]
-        unique, starts = np.unique(sorted_keys, return_index=True)
-        return cls(cell, count, version, keys, unique,
-                   np.append(starts, count).astype(np.int64), order.astype(np.int64))
+            keys = np.empty(count - old.count, np.int64)
+            _kernels.cell_keys(positions[old.count:], cell, keys)
+            new = np.argsort(keys, kind="stable")
+            # after the old entries of an equal key: each cell lists its surfels in order
+            at = np.searchsorted(old.sorted_keys, keys[new], side="right")
+            sorted_keys = np.insert(old.sorted_keys, at, keys[new])
+            order = np.insert(old.order, at, new + old.count)
+        else:
+            keys = np.empty(count, np.int64)
+            _kernels.cell_keys(positions, cell, keys)
+            order = np.argsort(keys, kind="stable")
+            sorted_keys = keys[order]
+        first = np.flatnonzero(np.diff(sorted_keys, prepend=sorted_keys[:1] - 1))
+        return cls(cell, count, version, sorted_keys, sorted_keys[first],
+                   np.append(first, count).astype(np.int64), order.astype(np.int64))
 
 
 def surfels_near(world, nodes: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
