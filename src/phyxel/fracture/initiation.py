@@ -30,6 +30,7 @@ from phyxel.fracture.control import fracture_stress, threshold_at
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
+from phyxel.fracture.surface import CrackSet
 
 __all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front",
            "painted_candidates"]
@@ -61,10 +62,12 @@ def _over(stress: np.ndarray, threshold: np.ndarray) -> np.ndarray:
     return np.flatnonzero(_bound(stress) > threshold)
 
 
-def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
+def find_sites(world, rng: np.random.Generator, samples: int,
+               cracks: CrackSet | None = None) -> list[Site]:
     """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP): nodes
     and random samples where λ₁ exceeds the (textured) threshold, and points of painted
-    curves where the stress across the curve exceeds the curve's threshold."""
+    curves where the stress across the curve exceeds the curve's threshold (not near the
+    triangles of ``cracks``, every crack's surface)."""
     nodes = world.nodes
     S = fracture_stress(world)
     threshold = nodes.threshold
@@ -106,7 +109,8 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
                 np.full(int(over.sum()), -1))
     painted = world.model.control.painted if world.model.control is not None else None
     if painted is not None:
-        found = painted_candidates(world, painted, S)
+        found = painted_candidates(world, painted, S,
+                                   CrackSet(world.crack_surfaces) if cracks is None else cracks)
         if found is not None:
             add(*found)
     if not points or sum(len(p) for p in points) == 0:
@@ -133,7 +137,7 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     return sites
 
 
-def painted_candidates(world, painted, S: np.ndarray):
+def painted_candidates(world, painted, S: np.ndarray, cracks: CrackSet):
     """Painted-curve points where the stress across the curve, σ_mm = mᵀ S m (m the normal
     of the plane through the curve's tangent and the inward normal), exceeds the curve's
     threshold; not near a grip, nor within PAINTED_EXCLUSION support radii of a crack's
@@ -160,11 +164,16 @@ def painted_candidates(world, painted, S: np.ndarray):
     sigma = (stress[:, :3] * t[:, :3]).sum(1) + 2 * (stress[:, 3:] * t[:, 3:]).sum(1)
     over = (anchor >= 0) & (sigma > limit[rows])
     rows, sigma, anchor = rows[over], sigma[over], anchor[over]
-    surfaces = [s.triangles.reshape(-1, 3) for s in world.crack_surfaces if len(s.triangles)]
-    if len(rows) and surfaces:
-        distance, _ = cKDTree(np.concatenate(surfaces)).query(painted.point[rows])
-        far = distance > PAINTED_EXCLUSION * nodes.support_radius[anchor]
-        rows, sigma, anchor = rows[far], sigma[far], anchor[far]
+    if len(rows) and len(cracks):
+        # no crack triangle's vertex within the exclusion radius (the triangles whose
+        # bounding spheres reach that far hold every such vertex)
+        point, radius = painted.point[rows], PAINTED_EXCLUSION * nodes.support_radius[anchor]
+        offsets, cand, _ = cracks.candidates(point, radius)
+        owner = np.repeat(np.arange(len(rows)), np.diff(offsets))
+        gap = np.linalg.norm(cracks.triangles[cand] - point[owner, None], axis=2).min(axis=1)
+        near = np.zeros(len(rows), bool)
+        near[owner[gap <= radius[owner]]] = True
+        rows, sigma, anchor = rows[~near], sigma[~near], anchor[~near]
     if len(rows) == 0:
         return None
     return (painted.point[rows], painted.normal[rows], sigma, anchor, limit[rows],

@@ -251,7 +251,8 @@ def _initiate(world, work: _StepWork) -> None:
     if not np.isfinite(nodes.threshold).any() and not painted:
         return
     # the same number of random samples per simulated second, whatever the update interval
-    sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval)
+    sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval,
+                       all_cracks(world))
     if not sites:
         return
     cracks = all_cracks(world)
