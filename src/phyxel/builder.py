@@ -81,6 +81,7 @@ class World:
     measured_mass: float | None = None
     pending_cuts: PendingCuts = field(default_factory=PendingCuts)
     contact_grid: object = None
+    painted_exclusion: object = None
 
     def __post_init__(self):
         if self.pair_cuts is None:

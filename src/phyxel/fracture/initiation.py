@@ -30,7 +30,7 @@ from phyxel.fracture.control import fracture_stress, threshold_at
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
-from phyxel.fracture.surface import CrackSet
+from phyxel.fracture.surface import CrackSet, CrackSurface
 
 __all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front",
            "painted_candidates"]
@@ -62,12 +62,10 @@ def _over(stress: np.ndarray, threshold: np.ndarray) -> np.ndarray:
     return np.flatnonzero(_bound(stress) > threshold)
 
 
-def find_sites(world, rng: np.random.Generator, samples: int,
-               cracks: CrackSet | None = None) -> list[Site]:
+def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP): nodes
     and random samples where λ₁ exceeds the (textured) threshold, and points of painted
-    curves where the stress across the curve exceeds the curve's threshold (not near the
-    triangles of ``cracks``, every crack's surface)."""
+    curves where the stress across the curve exceeds the curve's threshold."""
     nodes = world.nodes
     S = fracture_stress(world)
     threshold = nodes.threshold
@@ -109,8 +107,7 @@ def find_sites(world, rng: np.random.Generator, samples: int,
                 np.full(int(over.sum()), -1))
     painted = world.model.control.painted if world.model.control is not None else None
     if painted is not None:
-        found = painted_candidates(world, painted, S,
-                                   CrackSet(world.crack_surfaces) if cracks is None else cracks)
+        found = painted_candidates(world, painted, S)
         if found is not None:
             add(*found)
     if not points or sum(len(p) for p in points) == 0:
@@ -137,7 +134,7 @@ def find_sites(world, rng: np.random.Generator, samples: int,
     return sites
 
 
-def painted_candidates(world, painted, S: np.ndarray, cracks: CrackSet):
+def painted_candidates(world, painted, S: np.ndarray):
     """Painted-curve points where the stress across the curve, σ_mm = mᵀ S m (m the normal
     of the plane through the curve's tangent and the inward normal), exceeds the curve's
     threshold; not near a grip, nor within PAINTED_EXCLUSION support radii of a crack's
@@ -164,20 +161,50 @@ def painted_candidates(world, painted, S: np.ndarray, cracks: CrackSet):
     sigma = (stress[:, :3] * t[:, :3]).sum(1) + 2 * (stress[:, 3:] * t[:, 3:]).sum(1)
     over = (anchor >= 0) & (sigma > limit[rows])
     rows, sigma, anchor = rows[over], sigma[over], anchor[over]
-    if len(rows) and len(cracks):
-        # no crack triangle's vertex within the exclusion radius (the triangles whose
-        # bounding spheres reach that far hold every such vertex)
-        point, radius = painted.point[rows], PAINTED_EXCLUSION * nodes.support_radius[anchor]
-        offsets, cand, _ = cracks.candidates(point, radius)
-        owner = np.repeat(np.arange(len(rows)), np.diff(offsets))
-        gap = np.linalg.norm(cracks.triangles[cand] - point[owner, None], axis=2).min(axis=1)
-        near = np.zeros(len(rows), bool)
-        near[owner[gap <= radius[owner]]] = True
+    if len(rows):
+        near = _near_cracks(world, painted, rows, PAINTED_EXCLUSION * nodes.support_radius[anchor])
         rows, sigma, anchor = rows[~near], sigma[~near], anchor[~near]
     if len(rows) == 0:
         return None
     return (painted.point[rows], painted.normal[rows], sigma, anchor, limit[rows],
             painted.curve[rows])
+
+
+@dataclass
+class _Exclusion:
+    """Per painted point the distance to the nearest crack-triangle vertex found so far,
+    within ``reach`` (inf: none that near; the crack surfaces only grow, so it only
+    shrinks), and how many triangles of each crack were measured, at re-reference number
+    ``version``."""
+
+    distance: np.ndarray
+    reach: float
+    tested: list[int]
+    version: int
+
+
+def _near_cracks(world, painted, rows: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(len(rows),) bool: painted points ``rows`` with a crack triangle's vertex within
+    ``radius`` (at most PAINTED_EXCLUSION support radii). Every painted point is measured
+    against the triangles added since the last call only."""
+    state = world.painted_exclusion
+    reach = PAINTED_EXCLUSION * float(world.nodes.support_radius.max())
+    if state is None or state.version != world.rereferences or state.reach < reach:
+        state = world.painted_exclusion = _Exclusion(np.full(painted.count, np.inf), reach,
+                                                     [], world.rereferences)
+    surfaces = world.crack_surfaces
+    state.tested += [0] * (len(surfaces) - len(state.tested))
+    new = [s.triangles[state.tested[c]:] for c, s in enumerate(surfaces)]
+    state.tested = [len(s.triangles) for s in surfaces]
+    if sum(len(t) for t in new):
+        # the triangles whose bounding spheres come within reach hold every vertex that near
+        cracks = CrackSet([CrackSurface(np.concatenate(new))])
+        offsets, cand, _ = cracks.candidates(painted.point, state.reach)
+        owner = np.repeat(np.arange(painted.count), np.diff(offsets))
+        gap = np.linalg.norm(cracks.triangles[cand] - painted.point[owner, None],
+                             axis=2).min(axis=1)
+        np.minimum.at(state.distance, owner, gap)
+    return state.distance[rows] <= radius
 
 
 def _random_points(world, rng: np.random.Generator, count: int) -> np.ndarray:

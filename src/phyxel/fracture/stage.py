@@ -251,8 +251,7 @@ def _initiate(world, work: _StepWork) -> None:
     if not np.isfinite(nodes.threshold).any() and not painted:
         return
     # the same number of random samples per simulated second, whatever the update interval
-    sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval,
-                       all_cracks(world))
+    sites = find_sites(world, world.fracture_rng, model.crack_samples * model.fracture_interval)
     if not sites:
         return
     cracks = all_cracks(world)
