@@ -4,7 +4,9 @@ A crack node that has moved farther than the surfel radius since its last pair e
 pair: two surfels with the same position and radius and opposite normals, one on each of
 the crack's two sheets. Spline insertion keeps crack nodes closer than a radius along the
 front, so the sheets stay hole-free. Each new surfel is embedded in the nodes it sees from
-its own side (its visibility point is offset a hair along its normal, DESIGN.md "Sides").
+its own side: its normal points out of the piece it moves with, so it sees the nodes behind
+its face (its visibility point is offset a hair against its normal). The + surfel of a pair
+(normal along the crack's reference normal) is the face of the material on the − side.
 """
 
 from __future__ import annotations
@@ -16,18 +18,26 @@ from phyxel.mls.embedding import append_embedding, build_embedding
 from phyxel.mls.transparency import normalise, visible_from_anchor
 from phyxel.state import SHEET_FRACTURE
 
-__all__ = ["SIDE_OFFSET", "emit_surfels", "visibility_points"]
+__all__ = ["SIDE_OFFSET", "emit_surfels", "own_side", "visibility_points"]
 
 SIDE_OFFSET = 1e-3
-"""Offset of a fracture surfel's visibility point along its normal, in surfel radii."""
+"""Offset of a fracture surfel's visibility point against its normal, in surfel radii."""
 
 
 def visibility_points(surfels, rows: np.ndarray) -> np.ndarray:
     """Rest points (len(rows), 3) from which the surfels ``rows`` see the nodes: boundary
-    surfels from where they are, fracture surfels from just off their own face."""
-    offset = np.where(surfels.kind[rows] == SHEET_FRACTURE, SIDE_OFFSET * surfels.radius[rows],
+    surfels from where they are, fracture surfels from just behind their own face (inside
+    the piece their outward normal bounds)."""
+    offset = np.where(surfels.kind[rows] == SHEET_FRACTURE, -SIDE_OFFSET * surfels.radius[rows],
                       0.0)
     return surfels.rest_position[rows] + offset[:, None] * surfels.rest_normal[rows]
+
+
+def own_side(offset: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """(m,) bool: whether the node at ``offset`` (m, 3) [m] from a fracture surfel's
+    visibility point lies on the surfel's own side of its face, behind its outward unit
+    ``normal`` (m, 3)."""
+    return np.einsum("ij,ij->i", offset, normal) < 0.0
 
 
 def _flat_tangents(fronts: list[CrackFront]) -> np.ndarray:
@@ -90,12 +100,10 @@ def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> i
     probe = visibility_points(world.surfels, rows)
     more = build_embedding(probe, bodies, nodes.rest_position, nodes.support_radius,
                            nodes.body, tree=world.rest_tree)
-    # its own crack: the nodes on the surfel's side of the local plane; the other cracks:
-    # what the nearest node on that side sees
+    # its own crack: the nodes on the surfel's side of the local plane (behind its outward
+    # normal); the other cracks: what the nearest node on that side sees
     source = more.source()
-    ahead = np.einsum("ij,ij->i", nodes.rest_position[more.indices] - probe[source],
-                      normals[source])
-    side = ahead > 0.0
+    side = own_side(nodes.rest_position[more.indices] - probe[source], normals[source])
     anchor = np.full(count, -1, np.int64)
     distance = np.linalg.norm(nodes.rest_position[more.indices] - probe[source], axis=1)
     candidate = np.where(side, distance, np.inf)

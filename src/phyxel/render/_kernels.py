@@ -85,7 +85,8 @@ def crease_reach(surfels, neighbors, P, e1, e2, r, sheet, lines, half_size, out_
     In disc units (x = P_i + r_i (a e1 + b e2)) the cell starts as the square
     [−half_size, half_size]², is cut by the bisector of every same-sheet neighbour j,
     q·x ≤ |q|²/2 with q the projected offset (P_j − P_i)/r_i, and by each line of ``lines[i]``;
-    the reach is r_i × its farthest vertex.
+    the reach is r_i × its farthest vertex. Neighbours beyond one of the lines (the same sheet
+    across a crack) do not bound the cell: the disc must reach the line.
 
     surfels : (m,) int64; neighbors : (m, q) int64, nearest other surfels of surfels[m]
     P, e1, e2 : (k, 3) float64; r : (k,) float64; sheet : (k,) int32; lines : (k, 2, 3)
@@ -123,6 +124,14 @@ def crease_reach(surfels, neighbors, P, e1, e2, r, sheet, lines, half_size, out_
             d2 = (P[j, 2] - P[i, 2]) / r[i]
             ox = d0 * e1[i, 0] + d1 * e1[i, 1] + d2 * e1[i, 2]
             oy = d0 * e2[i, 0] + d1 * e2[i, 1] + d2 * e2[i, 2]
+            beyond = False
+            for l in range(lines.shape[1]):
+                a = lines[i, l, 0]
+                b = lines[i, l, 1]
+                if (a != 0.0 or b != 0.0) and a * ox + b * oy > lines[i, l, 2]:
+                    beyond = True
+            if beyond:  # across a crease (e.g. a crack through the sheet): not a rival
+                continue
             count = _clip_polygon(px, py, count, ox, oy, 0.5 * (ox * ox + oy * oy), qx, qy)
             px, qx = qx, px
             py, qy = qy, py

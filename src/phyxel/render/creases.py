@@ -7,7 +7,13 @@ sheet. Here, for each surfel i of sheet s and each sheet t that creases with s:
 
 1. the nearest surfel j of t within ``SEARCH × r_i`` gives the plane (P_j, n_j) of t;
 2. the kept side is the inside of the solid: behind n_j at a convex crease, in front of it at a
-   concave one, told apart by the sign of (n_i − n_j)·(P_j − P_i) (negative when convex);
+   concave one. Where a fracture face meets another sheet the crease is always convex: the
+   crack cuts the solid, locally a half-space, into two wedges of less than 180° each. Between
+   boundary sheets the sign of (n_i − n_j)·(P_j − P_i) tells (negative when convex): both
+   surfels lie on their own sheet, on its side of the crease. That test must not be used for
+   a fracture surfel: its centre is a crack node, on or just beyond the outer surface, and the
+   nearest surfel of the outer sheet may lie across the crack, which flips the sign and keeps
+   the half of the disc outside the solid (grown to its largest radius below: a "flap");
 3. in i's own disc coordinates (x = P_i + a T_u + b T_v, |T_u| = |T_v| = r_i) the plane is the
    line α a + β b ≤ γ with α = m·T_u, β = m·T_v, γ = m·(P_j − P_i), normalised to α² + β² = 1.
 
@@ -16,6 +22,12 @@ surface near it (sampling ignores sheets), which would leave slivers open along 
 clipped surfel's radius grows to cover its Voronoi cell among the surfels of its own sheet, cut
 at the crease lines (:func:`phyxel.render._kernels.crease_reach`): the disc then reaches the
 crease, and the line trims what lies beyond it.
+
+A crease joins its two sheets both ways (a fracture sheet lists the outer sheets it meets):
+an outer surfel near a crack is clipped by the crack's face too, so the outer surface ends
+where the face begins instead of overhanging the opened gap. Of a crack's two coincident faces
+(opposite normals, each pointing out of the piece it moves with) it meets the one whose plane
+its centre lies behind, and its Voronoi cell ignores its own sheet's surfels across the line.
 
 At most ``MAX_LINES`` (2) sheets clip one surfel, the nearest ones: enough for the edges and
 corners of boxes, and for a fracture face meeting the boundary.
@@ -27,6 +39,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.render import _kernels
+from phyxel.state import SHEET_FRACTURE
 
 __all__ = ["MAX_LINES", "NO_LINE", "crease_clip_lines"]
 
@@ -50,20 +63,23 @@ MAX_GROWTH = 3.0
 
 
 def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
-                      sheet: np.ndarray, creases: dict[int, tuple[int, ...]]
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      sheet: np.ndarray, creases: dict[int, tuple[int, ...]],
+                      kind: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Radius scale (k,) float64 (≥ 1) and crease lines (k, MAX_LINES, 3) float64 of k rest
     surfels, in the disc coordinates of the scaled axes.
 
     position : (k, 3) float64 [m]; normal : (k, 3) float64, unit; radius : (k,) float64 [m]
     sheet : (k,) int32; creases : sheet -> sheets it meets at a sharp crease
+    kind : (k,) int, ``SHEET_FRACTURE`` for fracture surfels (their creases are convex);
+    None: all boundary surfels
     """
     from phyxel.render.splat_frame import tangent_axes
 
     k = len(position)
     lines = np.tile(np.asarray(NO_LINE), (k, MAX_LINES, 1))
     scale = np.ones(k)
-    pairs = [(s, t) for s, ts in creases.items() for t in ts]
+    # a crease joins two sheets both ways: fracture sheets list the outer sheets they meet
+    pairs = sorted({p for s, ts in creases.items() for t in ts for p in ((s, t), (t, s))})
     if k < 2 or not pairs:
         return scale, lines
     position = np.ascontiguousarray(position, np.float64)
@@ -82,6 +98,13 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     code = np.unique([s * span + t for s, t in pairs])
     keep = (distance < SEARCH * radius[i]) & np.isin(sheet[i].astype(np.int64) * span
                                                      + sheet[j], code)
+    if kind is not None:
+        # of a crack's two coincident faces, an outer surfel meets the one of its own piece:
+        # the face its centre lies behind
+        fracture = np.asarray(kind) == SHEET_FRACTURE
+        across = (fracture[j] & ~fracture[i]
+                  & (np.einsum("ka,ka->k", position[i] - position[j], normal[j]) >= 0.0))
+        keep &= ~across
     i, j, distance = i[keep], j[keep], distance[keep]
     if len(i) == 0:
         return scale, lines
@@ -100,6 +123,8 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     e1, e2 = tangent_axes(normal)
     offset = position[j] - position[i]
     convex = np.einsum("ka,ka->k", normal[i] - normal[j], offset) < 0.0
+    if kind is not None:
+        convex |= fracture[i] | fracture[j]
     m = np.where(convex[:, None], normal[j], -normal[j])
     alpha = np.einsum("ka,ka->k", m, e1[i]) * radius[i]
     beta = np.einsum("ka,ka->k", m, e2[i]) * radius[i]

@@ -73,7 +73,7 @@ class SplatFrame:
         radius = np.broadcast_to(np.asarray(radius, np.float64), (k,)).copy()
         sheet = np.zeros(k, np.int32) if sheet is None else np.asarray(sheet, np.int32)
         kind = np.zeros(k, np.int8) if kind is None else np.asarray(kind, np.int8)
-        scale, clip = crease_clip_lines(position, normal, radius, sheet, creases or {})
+        scale, clip = crease_clip_lines(position, normal, radius, sheet, creases or {}, kind)
         e1, e2 = tangent_axes(normal)
         u = e1 * (radius * scale)[:, None]
         v = e2 * (radius * scale)[:, None]
@@ -88,12 +88,13 @@ class CreaseCache:
         self._key = None
         self._value = None
 
-    def get(self, rest_position, rest_normal, radius, sheet, sheets):
+    def get(self, rest_position, rest_normal, radius, sheet, sheets, kind=None):
         creases = {s.index: tuple(s.creases) for s in sheets}
         key = (len(radius), hash(tuple(sorted(creases.items()))),
                float(np.sum(rest_position)) if len(radius) else 0.0)
         if key != self._key:
-            self._value = crease_clip_lines(rest_position, rest_normal, radius, sheet, creases)
+            self._value = crease_clip_lines(rest_position, rest_normal, radius, sheet, creases,
+                                            kind)
             self._key = key
         return self._value
 
@@ -106,7 +107,7 @@ def splat_frame(sim, cache: CreaseCache | None = None) -> SplatFrame:
     rest_position, rest_normal = surfels.rest_position, surfels.rest_normal
     radius, sheet = surfels.radius, surfels.sheet
     cache = cache or CreaseCache()
-    scale, clip = cache.get(rest_position, rest_normal, radius, sheet, sim.sheets)
+    scale, clip = cache.get(rest_position, rest_normal, radius, sheet, sim.sheets, surfels.kind)
     e1, e2 = tangent_axes(rest_normal)
     rest_u = e1 * (radius * scale)[:, None]
     rest_v = e2 * (radius * scale)[:, None]

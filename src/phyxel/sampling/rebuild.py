@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.fracture.surface import CrackSet
-from phyxel.fracture.surfels import visibility_points
+from phyxel.fracture.surfels import own_side, visibility_points
 from phyxel.mechanics.forces import ForceBuffers, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
 from phyxel.mls.neighborhood import build_neighborhood
@@ -155,9 +155,8 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     side_test = new_pair & fracture
     if side_test.any():  # a fracture surfel sees its own side of its face only
         normal = surfels.rest_normal[rows[sub_source[side_test]]]
-        ahead = np.einsum("ij,ij->i", X[sub.indices[side_test]] - probe[sub_source[side_test]],
-                          normal)
-        sub.raw[side_test] *= ahead > 0.0
+        sub.raw[side_test] *= own_side(X[sub.indices[side_test]]
+                                       - probe[sub_source[side_test]], normal)
     if len(cracks) and new_pair.any():
         test = np.zeros(len(rows), bool)
         test[sub_source[new_pair]] = True
