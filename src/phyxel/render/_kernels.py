@@ -259,52 +259,131 @@ def fill_tiles(box, tile, tiles_x, offsets, out_items):
 # splatting
 
 
-@njit
-def _hit(S, i, ox, oy, dx, dy, out):
-    """Ray (ox, oy, 0) + t (dx, dy, 1) against splat i: writes (t, a, b) and returns True if
-    the ray meets the clipped ellipse in front of the origin."""
-    nx = S[i, S_N]
-    ny = S[i, S_N + 1]
-    nz = S[i, S_N + 2]
+@njit(inline="always")
+def _hit(g, ox, oy, dx, dy):
+    """Ray (ox, oy, 0) + t (dx, dy, 1) against the splat whose setup row is the tuple ``g``
+    (:func:`_splat_row`): (t, a, b) if the ray meets the clipped ellipse in front of the
+    origin, else t = −1."""
+    nx, ny, nz, cx, cy, cz, u0, u1, u2, v0, v1, v2, l0, l1, l2, l3, l4, l5 = g
     denom = nx * dx + ny * dy + nz
     if denom == 0.0:
-        return False
-    cx = S[i, S_C]
-    cy = S[i, S_C + 1]
-    cz = S[i, S_C + 2]
+        return -1.0, 0.0, 0.0
     t = (nx * (cx - ox) + ny * (cy - oy) + nz * cz) / denom
     if t <= 0.0:
-        return False
+        return -1.0, 0.0, 0.0
     rx = ox + t * dx - cx
     ry = oy + t * dy - cy
     rz = t - cz
-    a = rx * S[i, S_UD] + ry * S[i, S_UD + 1] + rz * S[i, S_UD + 2]
-    b = rx * S[i, S_VD] + ry * S[i, S_VD + 1] + rz * S[i, S_VD + 2]
+    a = rx * u0 + ry * u1 + rz * u2
+    b = rx * v0 + ry * v1 + rz * v2
     if a * a + b * b > 1.0:
-        return False
-    if S[i, S_LINES] * a + S[i, S_LINES + 1] * b > S[i, S_LINES + 2]:
-        return False
-    if S[i, S_LINES + 3] * a + S[i, S_LINES + 4] * b > S[i, S_LINES + 5]:
-        return False
-    out[0] = t
-    out[1] = a
-    out[2] = b
-    return True
+        return -1.0, 0.0, 0.0
+    if l0 * a + l1 * b > l2:
+        return -1.0, 0.0, 0.0
+    if l3 * a + l4 * b > l5:
+        return -1.0, 0.0, 0.0
+    return t, a, b
+
+
+@njit(inline="always")
+def _splat_row(S, i):
+    """Splat i's setup row as a tuple of scalars (held in registers across its pixels)."""
+    return (S[i, S_N], S[i, S_N + 1], S[i, S_N + 2], S[i, S_C], S[i, S_C + 1], S[i, S_C + 2],
+            S[i, S_UD], S[i, S_UD + 1], S[i, S_UD + 2], S[i, S_VD], S[i, S_VD + 1],
+            S[i, S_VD + 2], S[i, S_LINES], S[i, S_LINES + 1], S[i, S_LINES + 2],
+            S[i, S_LINES + 3], S[i, S_LINES + 4], S[i, S_LINES + 5])
+
+
+SPAN_MIN_WIDTH = 12
+"""Rows of a splat's box narrower than this many pixels are tested whole: below it the span
+costs about what it saves."""
+
+SPAN_GROWTH = 1e-4
+"""Row spans are those of the ellipse grown by this relative amount (in a² + b²): a superset
+of the pixels that hit it, whatever the rounding (far below this)."""
+
+
+@njit
+def _row_span(S, i, yi, perspective, pixel, width, lo, hi):
+    """Columns (first, last) of image row ``yi`` (camera units) whose rays can meet splat
+    i's ellipse, within [lo, hi]; first > last when none.
+
+    Along the row the ray is d = (x, yi, 1) (perspective) or starts at (x, yi, 0)
+    (orthographic), x = x_c + s about the splat centre's column x_c. With D = n·d the hit
+    parameters are a = L_a/D, b = L_b/D, each L and D affine in s, so a² + b² ≤ 1 is the
+    quadratic A s² + B s + C ≤ 0 of L_a² + L_b² − (1 + SPAN_GROWTH) D². Near-parabolic
+    sections (A small: a splat seen almost edge-on from its own plane) keep [lo, hi]."""
+    nx = S[i, S_N]
+    ny = S[i, S_N + 1]
+    nz = S[i, S_N + 2]
+    cx = S[i, S_C]
+    cy = S[i, S_C + 1]
+    cz = S[i, S_C + 2]
+    u0 = S[i, S_UD]
+    u1 = S[i, S_UD + 1]
+    u2 = S[i, S_UD + 2]
+    v0 = S[i, S_VD]
+    v1 = S[i, S_VD + 1]
+    v2 = S[i, S_VD + 2]
+    if perspective:
+        xc = cx / cz
+        num = nx * cx + ny * cy + nz * cz
+        cu = cx * u0 + cy * u1 + cz * u2
+        cv = cx * v0 + cy * v1 + cz * v2
+        # L_w(x) = num (d·w) − (c·w) D, D = nx x + ny yi + nz
+        q1 = num * u0 - cu * nx
+        q2 = num * v0 - cv * nx
+        q3 = nx
+        p1 = num * (u0 * xc + u1 * yi + u2) - cu * (nx * xc + ny * yi + nz)
+        p2 = num * (v0 * xc + v1 * yi + v2) - cv * (nx * xc + ny * yi + nz)
+        p3 = nx * xc + ny * yi + nz
+    else:
+        xc = cx
+        # D = nz; L_w(x) = nz (x − cx) w0 + nz (yi − cy) w1 − (nx (x − cx) + ny (yi − cy)) w2
+        q1 = nz * u0 - nx * u2
+        q2 = nz * v0 - nx * v2
+        q3 = 0.0
+        p1 = (nz * u1 - ny * u2) * (yi - cy)
+        p2 = (nz * v1 - ny * v2) * (yi - cy)
+        p3 = nz
+    g = 1.0 + SPAN_GROWTH
+    a2 = q1 * q1 + q2 * q2 - g * q3 * q3
+    if not a2 > 1e-6 * (q1 * q1 + q2 * q2 + q3 * q3):
+        return lo, hi
+    b2 = 2.0 * (p1 * q1 + p2 * q2 - g * p3 * q3)
+    c2 = p1 * p1 + p2 * p2 - g * p3 * p3
+    disc = b2 * b2 - 4.0 * a2 * c2
+    if disc < 0.0:
+        return 1, 0
+    root = math.sqrt(disc)
+    s0 = (-b2 - root) / (2.0 * a2)
+    s1 = (-b2 + root) / (2.0 * a2)
+    col0 = (xc + s0) / pixel + 0.5 * width - 0.5
+    col1 = (xc + s1) / pixel + 0.5 * width - 0.5
+    if not (col0 > lo - 2.0):
+        col0 = lo - 2.0
+    if not (col1 < hi + 2.0):
+        col1 = hi + 2.0
+    return max(lo, int(math.ceil(col0))), min(hi, int(math.floor(col1)))
 
 
 @njit_parallel
 def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, perspective,
                 depth_only, normal, albedo, fracture, rest, rest_u, rest_v, out_depth,
-                out_accum):
+                out_accum, spans=True):
     """Two-pass visibility splatting per tile (Pfister et al. 2000; Zwicker et al. 2001).
 
+    Each splat is tested in the pixels of its box, in rows at least SPAN_MIN_WIDTH wide only
+    in those :func:`_row_span` leaves (in all if not ``spans``; the images are the same).
     Pass 1 keeps the nearest hit depth z_min of each pixel. Pass 2 accumulates, over the
     splats hit within z_min + ε_i, the weight w = exp(−2 (a² + b²)) and w × (world normal,
     albedo, fracture flag, rest-space point R + a R_u + b R_v); the shading pass divides by
     Σw (weight normalisation), so overlapping splats blend into a continuous surface.
 
-    out_depth : (H, W) float64, z_min (inf where nothing); out_accum : (H, W, 11) float64
-    [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)] (not written if depth_only)
+    out_depth : (H, W) float64, z_min (inf where nothing); out_accum : (H, W, 11) float64,
+    zero on entry, += [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)] (not touched if
+    depth_only, nor in tiles no splat touches: a zeroed buffer the OS maps lazily then costs
+    nothing there)
     """
     tile_count = offsets.shape[0] - 1
     for t in prange(tile_count):
@@ -312,52 +391,85 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
         ty0 = (t // tiles_x) * tile
         tx1 = min(tx0 + tile, width) - 1
         ty1 = min(ty0 + tile, height) - 1
+        if offsets[t] == offsets[t + 1]:
+            for py in range(ty0, ty1 + 1):
+                for px in range(tx0, tx1 + 1):
+                    out_depth[py, px] = np.inf
+            continue
         zbuf = np.full((tile, tile), np.inf)
-        hit = np.empty(3)
         for q in range(offsets[t], offsets[t + 1]):
             i = items[q]
+            g = _splat_row(S, i)
             for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
                 yi = (0.5 * height - py - 0.5) * pixel
-                for px in range(max(box[i, 0], tx0), min(box[i, 1], tx1) + 1):
+                x0 = max(box[i, 0], tx0)
+                x1 = min(box[i, 1], tx1)
+                if spans and x1 - x0 >= SPAN_MIN_WIDTH:
+                    x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+                for px in range(x0, x1 + 1):
                     xi = (px + 0.5 - 0.5 * width) * pixel
                     if perspective:
-                        ok = _hit(S, i, 0.0, 0.0, xi, yi, hit)
+                        z, _, _ = _hit(g, 0.0, 0.0, xi, yi)
                     else:
-                        ok = _hit(S, i, xi, yi, 0.0, 0.0, hit)
-                    if ok and hit[0] < zbuf[py - ty0, px - tx0]:
-                        zbuf[py - ty0, px - tx0] = hit[0]
+                        z, _, _ = _hit(g, xi, yi, 0.0, 0.0)
+                    if z > 0.0 and z < zbuf[py - ty0, px - tx0]:
+                        zbuf[py - ty0, px - tx0] = z
         for py in range(ty0, ty1 + 1):
             for px in range(tx0, tx1 + 1):
                 out_depth[py, px] = zbuf[py - ty0, px - tx0]
         if depth_only:
             continue
-        acc = np.zeros((tile, tile, 11))
         for q in range(offsets[t], offsets[t + 1]):
             i = items[q]
+            g = _splat_row(S, i)
+            eps = S[i, S_EPS]
+            n0, n1, n2 = normal[i, 0], normal[i, 1], normal[i, 2]
+            c0, c1, c2 = albedo[i, 0], albedo[i, 1], albedo[i, 2]
+            r0, r1, r2 = rest[i, 0], rest[i, 1], rest[i, 2]
+            ru0, ru1, ru2 = rest_u[i, 0], rest_u[i, 1], rest_u[i, 2]
+            rv0, rv1, rv2 = rest_v[i, 0], rest_v[i, 1], rest_v[i, 2]
+            f = fracture[i]
             for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
                 yi = (0.5 * height - py - 0.5) * pixel
-                for px in range(max(box[i, 0], tx0), min(box[i, 1], tx1) + 1):
+                x0 = max(box[i, 0], tx0)
+                x1 = min(box[i, 1], tx1)
+                if spans and x1 - x0 >= SPAN_MIN_WIDTH:
+                    x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+                for px in range(x0, x1 + 1):
                     xi = (px + 0.5 - 0.5 * width) * pixel
                     if perspective:
-                        ok = _hit(S, i, 0.0, 0.0, xi, yi, hit)
+                        z, a, b = _hit(g, 0.0, 0.0, xi, yi)
                     else:
-                        ok = _hit(S, i, xi, yi, 0.0, 0.0, hit)
-                    if not ok or hit[0] > zbuf[py - ty0, px - tx0] + S[i, S_EPS]:
+                        z, a, b = _hit(g, xi, yi, 0.0, 0.0)
+                    if not z > 0.0 or z > zbuf[py - ty0, px - tx0] + eps:
                         continue
-                    a = hit[1]
-                    b = hit[2]
                     w = math.exp(-2.0 * (a * a + b * b))
-                    cell = acc[py - ty0, px - tx0]
-                    cell[0] += w
-                    for r in range(3):
-                        cell[1 + r] += w * normal[i, r]
-                        cell[4 + r] += w * albedo[i, r]
-                        cell[8 + r] += w * (rest[i, r] + a * rest_u[i, r] + b * rest_v[i, r])
-                    cell[7] += w * fracture[i]
-        for py in range(ty0, ty1 + 1):
-            for px in range(tx0, tx1 + 1):
-                for r in range(11):
-                    out_accum[py, px, r] = acc[py - ty0, px - tx0, r]
+                    out_accum[py, px, 0] += w
+                    out_accum[py, px, 1] += w * n0
+                    out_accum[py, px, 4] += w * c0
+                    out_accum[py, px, 8] += w * (r0 + a * ru0 + b * rv0)
+                    out_accum[py, px, 2] += w * n1
+                    out_accum[py, px, 5] += w * c1
+                    out_accum[py, px, 9] += w * (r1 + a * ru1 + b * rv1)
+                    out_accum[py, px, 3] += w * n2
+                    out_accum[py, px, 6] += w * c2
+                    out_accum[py, px, 10] += w * (r2 + a * ru2 + b * rv2)
+                    out_accum[py, px, 7] += w * f
+
+
+@njit_parallel
+def clear_tiles(count, tile, tiles_x, width, height, accum):
+    """Zero the pixels of ``accum`` (H, W, c) in the tiles t with count[t] > 0 (the ones
+    :func:`splat_tiles` wrote), leaving it all zero again."""
+    for t in prange(count.shape[0]):
+        if count[t] == 0:
+            continue
+        tx0 = (t % tiles_x) * tile
+        ty0 = (t // tiles_x) * tile
+        for py in range(ty0, min(ty0 + tile, height)):
+            for px in range(tx0, min(tx0 + tile, width)):
+                for r in range(accum.shape[2]):
+                    accum[py, px, r] = 0.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -455,9 +567,11 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
             vy = -dy / dlen
             vz = -dz / dlen
             t_splat = depth[py, px]
-            weight = accum[py, px, 0]
-            if not weight > 0.0:
-                t_splat = np.inf
+            weight = 0.0
+            if t_splat < np.inf:  # accum is read where a splat was hit only (see splat_tiles)
+                weight = accum[py, px, 0]
+                if not weight > 0.0:
+                    t_splat = np.inf
             t_ground = np.inf
             if ground[6] > 0.0:
                 denom = ground[3] * dx + ground[4] * dy + ground[5] * dz

@@ -17,6 +17,7 @@ Per frame (all in :mod:`phyxel.render._kernels`):
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,8 +26,8 @@ from phyxel.render import _kernels
 from phyxel.render.camera import View
 from phyxel.render.splat_frame import SplatFrame
 
-__all__ = ["Light", "Ground", "Look", "ground_fade", "splat_buffers", "render_splats",
-           "to_srgb8"]
+__all__ = ["Light", "Ground", "Look", "RenderBuffers", "SplatBuffers", "ground_fade",
+           "splat_buffers", "render_splats", "to_srgb8"]
 
 TILE = 32
 """Tile edge [pixels] of the parallel splatting pass."""
@@ -81,17 +82,73 @@ class Look:
     checker: float = 0.03
 
 
+class SplatBuffers:
+    """The arrays of one splatting target (a camera, a shadow map), kept from frame to frame.
+
+    Fresh memory costs more than it seems: the OS maps it one page fault at a time on first
+    touch, and for a 1280 × 720 × 11 accumulation buffer that was more than splatting 100k
+    surfels. Kept buffers are reused when the sizes match (the per-splat ones grow); the
+    accumulation buffer is zero between uses (the tiles a pass wrote are cleared before the
+    next). The arrays :func:`splat_buffers` returns with ``buffers`` are overwritten by its
+    next call with them.
+    """
+
+    def __init__(self):
+        self._table = np.empty((0, _kernels.S_COLS))
+        self._box = np.empty((0, 4), np.int64)
+        self._items = np.empty(0, np.int64)
+        self._depth = np.empty((0, 0))
+        self._accum = np.zeros((0, 0, 11))
+        self._written: tuple | None = None  # (count, tiles_x) of the last pass into _accum
+
+    def per_splat(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Setup table (k, S_COLS) and boxes (k, 4) (contents undefined)."""
+        if len(self._table) < k:
+            self._table = np.empty((k + k // 4, _kernels.S_COLS))
+            self._box = np.empty((k + k // 4, 4), np.int64)
+        return self._table[:k], self._box[:k]
+
+    def tile_items(self, n: int) -> np.ndarray:
+        if len(self._items) < n:
+            self._items = np.empty(n + n // 4, np.int64)
+        return self._items[:n]
+
+    def depth(self, height: int, width: int) -> np.ndarray:
+        if self._depth.shape != (height, width):
+            self._depth = np.empty((height, width))
+        return self._depth
+
+    def accum(self, height: int, width: int) -> np.ndarray:
+        """(H, W, 11) zeros."""
+        if self._accum.shape != (height, width, 11):
+            self._accum = np.zeros((height, width, 11))
+        elif self._written is not None:
+            count, tiles_x = self._written
+            _kernels.clear_tiles(count, TILE, tiles_x, width, height, self._accum)
+        self._written = None
+        return self._accum
+
+    def written(self, count: np.ndarray, tiles_x: int) -> None:
+        """The tiles of the accumulation buffer a pass wrote (splat counts per tile)."""
+        self._written = (count, tiles_x)
+
+
 def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only: bool = False,
-          cull: int = 1, depth_tolerance: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                  cull: int = 1, depth_tolerance: float = 1.0,
+                  buffers: SplatBuffers | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Visibility splatting of ``frame`` into ``view``: depth (H, W) float64 (inf where
     empty) and the accumulation buffer (H, W, 11) (see :func:`_kernels.splat_tiles`).
 
     albedo : (k, 3) float64 linear RGB per splat; cull : 1 front faces, −1 back faces, 0 all
+    buffers : arrays kept from an earlier call (see :class:`SplatBuffers`); None: new ones
     """
     k = frame.count
     width, height = view.width, view.height
-    table = np.zeros((k, _kernels.S_COLS))
-    box = np.empty((k, 4), np.int64)
+    if buffers is None:
+        table = np.empty((k, _kernels.S_COLS))
+        box = np.empty((k, 4), np.int64)
+    else:
+        table, box = buffers.per_splat(k)
     extent = float(np.linalg.norm(frame.axis_u, axis=1).max(initial=0.0))
     near = 1e-6 * max(extent, 1e-9)
     _kernels.setup_splats(frame.position, frame.normal, frame.axis_u, frame.axis_v,
@@ -104,26 +161,41 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
     _kernels.count_tiles(box, TILE, tiles_x, count)
     offsets = np.zeros(len(count) + 1, np.int64)
     np.cumsum(count, out=offsets[1:])
-    items = np.empty(offsets[-1], np.int64)
+    items = np.empty(offsets[-1], np.int64) if buffers is None else buffers.tile_items(
+        int(offsets[-1]))
     _kernels.fill_tiles(box, TILE, tiles_x, offsets, items)
-    depth = np.empty((height, width))
-    accum = np.empty((0, 0, 11)) if depth_only else np.empty((height, width, 11))
+    # the kernel adds into the tiles it splats only: a new zeroed buffer (calloc) is then
+    # never touched elsewhere, a kept one needs only those tiles cleared for the next pass
+    if buffers is None:
+        depth = np.empty((height, width))
+        accum = np.empty((0, 0, 11)) if depth_only else np.zeros((height, width, 11))
+    else:
+        depth = buffers.depth(height, width)
+        accum = np.empty((0, 0, 11)) if depth_only else buffers.accum(height, width)
     _kernels.splat_tiles(table, box, offsets, items, TILE, tiles_x, width, height, view.pixel,
                          int(view.perspective), depth_only, frame.normal, albedo,
                          frame.kind.astype(np.float64), frame.rest_position, frame.rest_axis_u,
                          frame.rest_axis_v, depth, accum)
+    if buffers is not None and not depth_only:
+        buffers.written(count, tiles_x)
     return depth, accum
 
 
-def _bump(accum: np.ndarray, look: Look) -> None:
+def _bump(accum: np.ndarray, depth: np.ndarray, look: Look) -> None:
     """Perturb the normals of fracture pixels by noise slopes (in place): the height field
     h = A s · fbm(R / s) at the rest point R (A = bump_amplitude, s = bump_scale) tilts the
-    normal by −∇h projected on the tangent plane, so A is the typical slope."""
-    weight = accum[:, :, 0]
-    rough = (accum[:, :, 7] > 0.0) & (weight > 0.0)
-    if look.bump_amplitude <= 0.0 or not rough.any():
+    normal by −∇h projected on the tangent plane, so A is the typical slope. Only the pixels
+    a splat covers (finite ``depth``) are read."""
+    if look.bump_amplitude <= 0.0:
         return
-    cells = accum[rough]
+    flat = accum.reshape(-1, accum.shape[-1])
+    covered = np.flatnonzero(depth.ravel() < np.inf)
+    cells = flat[covered]
+    rough = (cells[:, 7] > 0.0) & (cells[:, 0] > 0.0)
+    if not rough.any():
+        return
+    rows = covered[rough]
+    cells = cells[rough]
     w = cells[:, 0:1]
     frac = cells[:, 7:8] / w
     rest = np.ascontiguousarray(cells[:, 8:11] / w / look.bump_scale)
@@ -135,7 +207,7 @@ def _bump(accum: np.ndarray, look: Look) -> None:
     bumped = n - look.bump_amplitude * frac * tangential
     bumped /= np.maximum(np.linalg.norm(bumped, axis=1, keepdims=True), 1e-300)
     cells[:, 1:4] = bumped * w
-    accum[rough] = cells
+    flat[rows] = cells
 
 
 def _bounding_sphere(frame: SplatFrame) -> tuple[np.ndarray, float]:
@@ -164,15 +236,48 @@ def ground_fade(frame: SplatFrame, ground: Ground) -> np.ndarray:
     return np.concatenate([foot, [2.0 * radius, 6.0 * radius, _nice(0.5 * radius)]])
 
 
+class RenderBuffers:
+    """What :func:`render_splats` keeps from frame to frame: the splatting buffers of the
+    camera and of each shadow map, and the supersampled image (see :class:`SplatBuffers`)."""
+
+    def __init__(self):
+        self.camera = SplatBuffers()
+        self.shadows: list[SplatBuffers] = []
+        self._image = np.empty((0, 0, 3))
+
+    def shadow(self, index: int) -> SplatBuffers:
+        while len(self.shadows) <= index:
+            self.shadows.append(SplatBuffers())
+        return self.shadows[index]
+
+    def image(self, height: int, width: int) -> np.ndarray:
+        if self._image.shape != (height, width, 3):
+            self._image = np.empty((height, width, 3))
+        return self._image
+
+
+_PER_THREAD = threading.local()
+
+
+def _thread_buffers() -> RenderBuffers:
+    if not hasattr(_PER_THREAD, "buffers"):
+        _PER_THREAD.buffers = RenderBuffers()
+    return _PER_THREAD.buffers
+
+
 def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: list[Light],
-                  ground: Ground | None, look: Look = Look()) -> np.ndarray:
-    """A shaded image (H, W, 3) float64 linear RGB of the splats, seen by ``view``."""
+                  ground: Ground | None, look: Look = Look(),
+                  buffers: RenderBuffers | None = None) -> np.ndarray:
+    """A shaded image (H, W, 3) float64 linear RGB of the splats, seen by ``view`` (a new
+    array). ``buffers``: kept from frame to frame; None: this thread's own."""
+    buffers = buffers or _thread_buffers()
     ss = max(1, int(look.supersampling))
     big = view.scaled(ss) if ss > 1 else view
     albedo = np.ascontiguousarray(albedo, np.float64)
     if frame.count:
-        depth, accum = splat_buffers(frame, albedo, big, depth_tolerance=look.depth_tolerance)
-        _bump(accum, look)
+        depth, accum = splat_buffers(frame, albedo, big, depth_tolerance=look.depth_tolerance,
+                                     buffers=buffers.camera)
+        _bump(accum, depth, look)
         center, radius = _bounding_sphere(frame)
     else:
         depth = np.full((big.height, big.width), np.inf)
@@ -184,7 +289,8 @@ def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: lis
         if light.shadows and frame.count:
             shadow_view = View.orthographic(-np.asarray(light.direction), center, radius,
                                             look.shadow_map_size)
-            shadow_depth, _ = splat_buffers(frame, albedo, shadow_view, depth_only=True, cull=-1)
+            shadow_depth, _ = splat_buffers(frame, albedo, shadow_view, depth_only=True, cull=-1,
+                                            buffers=buffers.shadow(len(maps)))
             index = len(maps)
             maps.append(shadow_depth)
             map_basis.append(shadow_view.basis)
@@ -203,7 +309,8 @@ def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: lis
         ground_row = np.zeros(7)
         ground_color = np.zeros(3)
         fade = np.array([0.0, 0.0, 0.0, 1.0, 2.0, 1.0])
-    image = np.empty((big.height, big.width, 3))
+    image = buffers.image(big.height, big.width) if ss > 1 else np.empty(
+        (big.height, big.width, 3))
     surface = np.array([look.boundary_specular, look.boundary_shininess, look.fracture_specular,
                         look.fracture_shininess, look.fracture_lighten, look.checker])
     _kernels.shade(
@@ -211,7 +318,8 @@ def render_splats(frame: SplatFrame, albedo: np.ndarray, view: View, lights: lis
         np.asarray(look.background, np.float64), ground_row, ground_color, fade,
         np.array([light.direction for light in lights], np.float64).reshape(-1, 3),
         np.array([light.color for light in lights], np.float64).reshape(-1, 3),
-        np.array(light_map, np.int64), np.stack(maps), np.stack(map_basis),
+        np.array(light_map, np.int64), maps[0][None] if len(maps) == 1 else np.stack(maps),
+        np.stack(map_basis),
         np.stack(map_origin), np.array(map_pixel), np.array(map_bias),
         np.concatenate([look.ambient_sky, look.ambient_ground]).astype(np.float64), surface,
         image)
