@@ -152,3 +152,31 @@ def test_the_face_of_a_cut_is_drawn_whole_and_the_top_ends_at_it(cut):
     hit = np.isfinite(depth)
     assert hit[tops].all(), f"{np.sum(tops & ~hit)} pixels of the tops are holes"
     assert not hit[gap].any(), f"{np.sum(gap & hit)} pixels of the gap are covered"
+
+
+def test_a_face_just_under_the_outer_surface_does_not_show_through_it():
+    """A vertical fracture face whose discs end 5% of a radius under a flat top: seen from
+    above at 40°, every pixel is the top's (the face is hidden, though well within the depth
+    tolerance of blending: sheets do not blend into each other)."""
+    from phyxel.render.splat_frame import SplatFrame
+
+    h = 0.005
+    r = 1.5 * h
+    g = np.arange(-0.1, 0.1 + 1e-9, h)
+    gx, gz = np.meshgrid(g, g)
+    top = np.stack([gx.ravel(), np.zeros(gx.size), gz.ravel()], axis=1)
+    gy, gz = np.meshgrid(np.arange(-0.05, -1.05 * r + 1e-9, h), g)
+    face = np.stack([np.zeros(gy.size), gy.ravel() - 1.05 * r - gy.max(), gz.ravel()], axis=1)
+    assert face[:, 1].max() == pytest.approx(-1.05 * r)
+    frame = SplatFrame.undeformed(
+        np.concatenate([top, face]),
+        np.concatenate([np.tile([0.0, 1.0, 0.0], (len(top), 1)),
+                        np.tile([1.0, 0.0, 0.0], (len(face), 1))]), r,
+        sheet=np.r_[np.zeros(len(top)), np.ones(len(face))],
+        kind=np.r_[np.zeros(len(top)), np.ones(len(face))])
+    view = View.look_at([0.25, 0.21, 0.0], [0.0, 0.0, 0.0], 30.0, 160, 120)
+    depth, accum = splat_buffers(frame, np.ones((frame.count, 3)), view)
+    covered = np.isfinite(depth)
+    assert covered.sum() > 5000
+    assert np.all(accum[..., 7][covered] == 0.0), \
+        f"{np.sum(accum[..., 7][covered] > 0)} pixels show the hidden face"

@@ -369,16 +369,19 @@ def _row_span(S, i, yi, perspective, pixel, width, lo, hi):
 
 @njit_parallel
 def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, perspective,
-                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, out_depth,
+                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
                 out_accum, spans=True):
     """Two-pass visibility splatting per tile (Pfister et al. 2000; Zwicker et al. 2001).
 
     Each splat is tested in the pixels of its box, in rows at least SPAN_MIN_WIDTH wide only
     in those :func:`_row_span` leaves (in all if not ``spans``; the images are the same).
-    Pass 1 keeps the nearest hit depth z_min of each pixel. Pass 2 accumulates, over the
-    splats hit within z_min + ε_i, the weight w = exp(−2 (a² + b²)) and w × (world normal,
+    Pass 1 keeps the nearest hit depth z_min of each pixel and the sheet of that splat. Pass 2
+    accumulates, over the splats of that sheet hit within z_min + ε_i, the weight
+    w = exp(−2 (a² + b²)) and w × (world normal,
     albedo, fracture flag, rest-space point R + a R_u + b R_v); the shading pass divides by
-    Σw (weight normalisation), so overlapping splats blend into a continuous surface.
+    Σw (weight normalisation), so overlapping splats blend into a continuous surface. Sheets
+    do not blend into each other: they meet at sharp creases (§3.1), and a fracture face just
+    under the outer surface, of a crack not yet open, must not show through it.
 
     out_depth : (H, W) float64, z_min (inf where nothing); out_accum : (H, W, 11) float64,
     zero on entry, += [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)] (not touched if
@@ -397,6 +400,7 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
                     out_depth[py, px] = np.inf
             continue
         zbuf = np.full((tile, tile), np.inf)
+        front = np.full((tile, tile), -1, np.int64)
         for q in range(offsets[t], offsets[t + 1]):
             i = items[q]
             g = _splat_row(S, i)
@@ -414,6 +418,7 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
                         z, _, _ = _hit(g, xi, yi, 0.0, 0.0)
                     if z > 0.0 and z < zbuf[py - ty0, px - tx0]:
                         zbuf[py - ty0, px - tx0] = z
+                        front[py - ty0, px - tx0] = sheet[i]
         for py in range(ty0, ty1 + 1):
             for px in range(tx0, tx1 + 1):
                 out_depth[py, px] = zbuf[py - ty0, px - tx0]
@@ -441,7 +446,8 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
                         z, a, b = _hit(g, 0.0, 0.0, xi, yi)
                     else:
                         z, a, b = _hit(g, xi, yi, 0.0, 0.0)
-                    if not z > 0.0 or z > zbuf[py - ty0, px - tx0] + eps:
+                    if (not z > 0.0 or z > zbuf[py - ty0, px - tx0] + eps
+                            or sheet[i] != front[py - ty0, px - tx0]):
                         continue
                     w = math.exp(-2.0 * (a * a + b * b))
                     out_accum[py, px, 0] += w

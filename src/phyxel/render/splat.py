@@ -6,7 +6,8 @@ Per frame (all in :mod:`phyxel.render._kernels`):
    facing away are culled;
 2. **binning** into 32 × 32 pixel tiles (splat order kept, so the result is deterministic);
 3. **visibility splatting**, two passes per tile: the nearest ray–splat hit per pixel, then the
-   weighted sum of every splat hit within a depth tolerance of it (Pfister et al. 2000,
+   weighted sum of every splat of its sheet hit within a depth tolerance of it (sheets meet at
+   sharp creases and do not blend; Pfister et al. 2000,
    Zwicker et al. 2001, "Surface splatting"; exact ray–ellipse hits as in Botsch et al. 2005);
 4. **bump mapping** of fracture pixels by the gradient of 3D noise at their rest-space point;
 5. **deferred shading**: Blinn–Phong, hemispherical ambient light, ground plane, shadows from
@@ -175,7 +176,8 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
     _kernels.splat_tiles(table, box, offsets, items, TILE, tiles_x, width, height, view.pixel,
                          int(view.perspective), depth_only, frame.normal, albedo,
                          frame.kind.astype(np.float64), frame.rest_position, frame.rest_axis_u,
-                         frame.rest_axis_v, depth, accum)
+                         frame.rest_axis_v, np.ascontiguousarray(frame.sheet, np.int32), depth,
+                         accum)
     if buffers is not None and not depth_only:
         buffers.written(count, tiles_x)
     return depth, accum
