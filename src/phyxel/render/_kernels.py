@@ -631,6 +631,11 @@ def shade(depth, accum, basis, eye, pixel, width, height, background, ground,
                 s = min(1.0, max(0.0, (dist - ground_fade[3])
                                  / max(ground_fade[4] - ground_fade[3], 1e-12)))
                 fade = s * s * (3.0 - 2.0 * s)
+                if fade == 1.0:  # faded out: (1 − fade) × colour + fade × background
+                    out[py, px, 0] = background[0]
+                    out[py, px, 1] = background[1]
+                    out[py, px, 2] = background[2]
+                    continue
             x = eye[0] + t * dx
             y = eye[1] + t * dy
             z = eye[2] + t * dz
