@@ -84,6 +84,20 @@ def test_fracture_faces_do_not_reach_outside_the_solid(notched):
         "outside the solid")
 
 
+def test_no_splat_of_a_cut_box_reaches_outside_it(cut):
+    """Where the cut meets the box's edges an outer surfel needs the lines of both faces and
+    of the cut: it keeps the faces' (it would stick out of the box), every kept point of
+    every splat stays inside the box to 1% of its radius."""
+    sim, frame = cut
+    rows = np.arange(frame.count)
+    points, kept = _disc_points(frame, rows)
+    distance = sim.model.bodies[0].signed_distance(points.reshape(-1, 3)).reshape(kept.shape)
+    outside = np.where(kept, distance, -np.inf).max(axis=1) / frame.radius
+    assert np.all(outside <= 0.01), (
+        f"{np.sum(outside > 0.01)} splats (of kinds {np.unique(frame.kind[outside > 0.01])}) "
+        f"reach up to {outside.max():.2f} radii outside the box")
+
+
 def test_outer_surfels_stop_at_the_face_of_a_crack(notched):
     """No kept point of an outer splat lies across the notch from the splat's centre, where
     the notch is (its plane within the half disc): the face begins there."""

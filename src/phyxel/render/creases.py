@@ -29,8 +29,9 @@ where the face begins instead of overhanging the opened gap. Of a crack's two co
 (opposite normals, each pointing out of the piece it moves with) it meets the one whose plane
 its centre lies behind, and its Voronoi cell ignores its own sheet's surfels across the line.
 
-At most ``MAX_LINES`` (2) sheets clip one surfel, the nearest ones: enough for the edges and
-corners of boxes, and for a fracture face meeting the boundary.
+At most ``MAX_LINES`` (2) sheets clip one surfel, the nearest ones (for an outer surfel its
+outer creases before any crack's): enough for the edges and corners of boxes, and for a
+fracture face meeting the boundary.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ SEARCH = 2.5
 """Surfels of a creasing sheet are looked for within this × the surfel radius."""
 
 NEIGHBORS = 16
-"""Same-sheet neighbours that bound a clipped surfel's Voronoi cell."""
+"""Nearest surfels of its own sheet that bound a clipped surfel's Voronoi cell."""
 
 MARGIN = 1.05
 """Reach margin of the grown radius (as in :mod:`phyxel.sampling.surface`)."""
@@ -98,10 +99,10 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     code = np.unique([s * span + t for s, t in pairs])
     keep = (distance < SEARCH * radius[i]) & np.isin(sheet[i].astype(np.int64) * span
                                                      + sheet[j], code)
-    if kind is not None:
+    fracture = None if kind is None else np.asarray(kind) == SHEET_FRACTURE
+    if fracture is not None:
         # of a crack's two coincident faces, an outer surfel meets the one of its own piece:
         # the face its centre lies behind
-        fracture = np.asarray(kind) == SHEET_FRACTURE
         across = (fracture[j] & ~fracture[i]
                   & (np.einsum("ka,ka->k", position[i] - position[j], normal[j]) >= 0.0))
         keep &= ~across
@@ -114,7 +115,10 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     first = np.ones(len(i), bool)
     first[1:] = (i[1:] != i[:-1]) | (sheet[j][1:] != sheet[j][:-1])
     i, j, distance = i[first], j[first], distance[first]
-    order = np.lexsort((distance, i))
+    # an outer surfel keeps its own creases first: past a box edge it would stick out of the
+    # solid, past a crack's face it only overhangs the gap
+    later = np.zeros(len(i), bool) if kind is None else fracture[j] & ~fracture[i]
+    order = np.lexsort((distance, later, i))
     i, j = i[order], j[order]
     rank = np.arange(len(i)) - np.searchsorted(i, i)
     use = rank < MAX_LINES
@@ -123,7 +127,7 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     e1, e2 = tangent_axes(normal)
     offset = position[j] - position[i]
     convex = np.einsum("ka,ka->k", normal[i] - normal[j], offset) < 0.0
-    if kind is not None:
+    if fracture is not None:
         convex |= fracture[i] | fracture[j]
     m = np.where(convex[:, None], normal[j], -normal[j])
     alpha = np.einsum("ka,ka->k", m, e1[i]) * radius[i]
@@ -136,13 +140,29 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     lines[i, rank] = line
 
     clipped = np.unique(i)
-    q = min(NEIGHBORS, k - 1)
-    _, neighbors = tree.query(position[clipped], k=q + 1)
+    neighbors = _same_sheet_neighbors(position, sheet, clipped, NEIGHBORS)
     reach = np.empty(len(clipped))
-    _kernels.crease_reach(clipped, np.ascontiguousarray(neighbors[:, 1:], np.int64), position,
-                          e1, e2, radius, sheet, lines, MAX_GROWTH, reach)
+    _kernels.crease_reach(clipped, neighbors, position, e1, e2, radius, sheet, lines,
+                          MAX_GROWTH, reach)
     scale[clipped] = np.clip(MARGIN * reach / radius[clipped], 1.0, MAX_GROWTH)
     lines[:, :, 2] /= scale[:, None]
     unused = (lines[:, :, 2] >= 1.0) | ((lines[:, :, 0] == 0.0) & (lines[:, :, 1] == 0.0))
     lines[unused] = NO_LINE
     return scale, lines
+
+
+def _same_sheet_neighbors(position: np.ndarray, sheet: np.ndarray, rows: np.ndarray,
+                          count: int) -> np.ndarray:
+    """(len(rows), count) int64: the nearest other surfels of each surfel of ``rows`` on its own
+    sheet (−1 where the sheet has fewer). Among all sheets, the crowded coincident faces of a
+    crack would leave an outer surfel beside it too few of its own to bound its cell."""
+    out = np.full((len(rows), count), -1, np.int64)
+    for s in np.unique(sheet[rows]):
+        members = np.flatnonzero(sheet == s)
+        q = min(count, len(members) - 1)
+        if q <= 0:
+            continue
+        mine = np.flatnonzero(sheet[rows] == s)
+        _, found = cKDTree(position[members]).query(position[rows[mine]], k=q + 1)
+        out[mine, :q] = members[found.reshape(len(mine), q + 1)[:, 1:]]
+    return out
