@@ -342,3 +342,61 @@ def test_splat_depth_matches_a_numpy_reference():
     view = View.look_at([0.2, 0.3, 1.2], [0.0, 0.0, 0.0], 50.0, 64, 48)
     depth, _ = splat_buffers(frame, _albedo(frame), view)
     assert np.allclose(depth, _reference_depth(frame, view), rtol=1e-9, atol=0.0)
+
+
+def _sheared_cloud(seed=4, k=40):
+    rng = np.random.default_rng(seed)
+    position = rng.uniform(-0.3, 0.3, (k, 3))
+    normal = rng.standard_normal((k, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    frame = SplatFrame.undeformed(position, normal, rng.uniform(0.03, 0.12, k))
+    stretch = np.diag([1.6, 0.7, 1.0]) + 0.2 * rng.standard_normal((3, 3))
+    frame.axis_u[:] = frame.axis_u @ stretch.T
+    frame.axis_v[:] = frame.axis_v @ stretch.T
+    frame.normal[:] = np.cross(frame.axis_u, frame.axis_v)
+    frame.normal[:] /= np.linalg.norm(frame.normal, axis=1, keepdims=True)
+    frame.clip[::3, 0] = [0.6, 0.8, 0.3]
+    return frame
+
+
+@pytest.mark.parametrize("seed", [4, 5, 6])
+def test_row_spans_skip_only_pixels_that_miss(seed, monkeypatch):
+    """Testing each splat only in its row spans (a quadratic per row) gives the buffers of
+    testing every pixel of its box, in perspective and orthographic views, for large sheared
+    splats (boxes well above the span width threshold) seen at all angles."""
+    import functools
+
+    frame = _sheared_cloud(seed)
+    views = [View.look_at([0.2, 0.3, 1.2], [0.0, 0.0, 0.0], 50.0, 160, 120),
+             View.orthographic([0.3, -0.5, -1.0], np.zeros(3), 0.6, 160)]
+    for view in views:
+        with_spans = splat_buffers(frame, _albedo(frame), view)
+        box = _kernels.splat_tiles
+        monkeypatch.setattr(_kernels, "splat_tiles", functools.partial(box, spans=False))
+        everywhere = splat_buffers(frame, _albedo(frame), view)
+        monkeypatch.setattr(_kernels, "splat_tiles", box)
+        assert np.isfinite(everywhere[0]).sum() > 1000
+        assert np.array_equal(with_spans[0], everywhere[0])
+        assert np.array_equal(with_spans[1], everywhere[1])
+
+
+def test_kept_buffers_give_the_images_of_new_ones():
+    """Rendering frame after frame into kept buffers (cleared where the last frame wrote)
+    gives the images of new buffers."""
+    from phyxel.render.splat import RenderBuffers, SplatBuffers
+
+    ball, _ = _sampled(SphereShape(0.12), 1500, offset=(0.05, 0.15, 0.0))
+    box, _ = _sampled(BoxShape([0.3, 0.2, 0.25]), 2000, offset=(-0.05, 0.1, 0.0))
+    box.kind[::3] = 1
+    view = View.look_at([0.5, 0.6, 0.9], [0.0, 0.1, 0.0], 40.0, 96, 72)
+    lights = [Light(np.array([-0.36, 0.8, 0.48]), np.array([1.0, 1.0, 1.0]), True)]
+    ground = Ground(np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    look = Look(supersampling=2, shadow_map_size=256)
+    kept, splats = RenderBuffers(), SplatBuffers()
+    for frame in (ball, box, ball):
+        again = render_splats(frame, _albedo(frame), view, lights, ground, look, kept)
+        fresh = render_splats(frame, _albedo(frame), view, lights, ground, look, RenderBuffers())
+        assert np.array_equal(again, fresh)
+        depth, accum = splat_buffers(frame, _albedo(frame), view, buffers=splats)
+        new_depth, new_accum = splat_buffers(frame, _albedo(frame), view)
+        assert np.array_equal(depth, new_depth) and np.array_equal(accum, new_accum)
