@@ -26,12 +26,14 @@ def neighbours(X, h):
     return [np.flatnonzero((dist[i] < h[i]) & (np.arange(len(X)) != i)) for i in range(len(X))]
 
 
-def shape_derivatives(X, h, rows):
-    """Per node: A_i, d_ij (list of (k,3))."""
+def shape_derivatives(X, h, rows, share=None):
+    """Per node: A_i, d_ij (list of (k,3)); neighbours weighted by share_j / share_i."""
     A_all, d_all = [], []
     for i, js in enumerate(rows):
         Xij = X[js] - X[i]
         w = weight(np.linalg.norm(Xij, axis=1) / h[i])
+        if share is not None:
+            w = w * share[js] / share[i]
         A = (w[:, None, None] * Xij[:, :, None] * Xij[:, None, :]).sum(0)
         Ainv = np.linalg.inv(A)
         A_all.append(A)
@@ -47,7 +49,7 @@ def from_voigt(v):
     return np.array([[v[0], v[5], v[4]], [v[5], v[1], v[3]], [v[4], v[3], v[2]]])
 
 
-def node_terms(X, u, v, rows, d_all, h, volume, stab, params, mat, Ep):
+def node_terms(X, u, v, rows, d_all, h, volume, stab, params, mat, Ep, share=None):
     """G_i, S_i (elastic, Voigt), W_i and pair terms ∂W_i/∂u_j — no plastic update."""
     n = len(X)
     G = np.zeros((n, 3, 3))
@@ -70,6 +72,8 @@ def node_terms(X, u, v, rows, d_all, h, volume, stab, params, mat, Ep):
         P = F @ (S + Sv) + kv * (J - 1) * cof
         Xij = X[js] - X[i]
         w = weight(np.linalg.norm(Xij, axis=1) / h[i])
+        if share is not None:
+            w = w * share[js] / share[i]
         r = u[js] - u[i] - Xij @ g.T
         G[i] = g
         S_out[i] = to_voigt(S)

@@ -15,7 +15,7 @@ from phyxel.state import Nodes
 from tests import reference as ref
 
 
-def _setup(seed=0, plastic=False, damping=0.0, kv=0.0):
+def _setup(seed=0, plastic=False, damping=0.0, kv=0.0, share=None):
     X = ref.lattice(seed=seed)
     n = len(X)
     rng = np.random.default_rng(seed + 1)
@@ -29,8 +29,13 @@ def _setup(seed=0, plastic=False, damping=0.0, kv=0.0):
     nodes.displacement[:] = rng.normal(size=(n, 3)) * 0.01
     nodes.velocity[:] = rng.normal(size=(n, 3)) * 0.1
     nodes.plastic_strain[:] = rng.normal(size=(n, 6)) * 1e-3
-    nbr = build_neighborhood(X, h, np.zeros(n, int))
+    nbr = build_neighborhood(X, h, np.zeros(n, int), share)
     return X, h, nodes, nbr, params
+
+
+def _shares(seed=0):
+    """Unequal node weights (shares of an initial sample) for the lattice of ``_setup``."""
+    return np.random.default_rng(seed + 7).uniform(0.2, 1.0, len(ref.lattice(seed=seed)))
 
 
 def test_neighbourhood_and_shape_derivatives_match_numpy():
@@ -47,6 +52,44 @@ def test_neighbourhood_and_shape_derivatives_match_numpy():
         np.testing.assert_allclose(nbr.d_sum[i], d_ref[i].sum(0), rtol=1e-9, atol=1e-9)
 
 
+def test_weighted_shape_derivatives_match_numpy():
+    share = _shares()
+    X, h, nodes, nbr, _ = _setup(share=share)
+    rows = ref.neighbours(X, h)
+    A_ref, d_ref = ref.shape_derivatives(X, h, rows, share)
+    for i, js in enumerate(rows):
+        sl = slice(nbr.offsets[i], nbr.offsets[i + 1])
+        np.testing.assert_allclose(nbr.mls_weight[sl], nbr.weight[sl] * share[js] / share[i],
+                                   rtol=1e-13)
+        np.testing.assert_allclose(nbr.A[i], A_ref[i], rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(nbr.d[sl], d_ref[i], rtol=1e-9, atol=1e-9)
+
+
+def test_a_node_split_into_shares_leaves_its_neighbours_operator_unchanged():
+    """Node j replaced by two half-share nodes at its place: every other node's A_i is the
+    same, each half carries d_ij / 2, so the displacement gradient of any field (the halves
+    moving with j) is unchanged; with equal weights j would count twice."""
+    X, h, nodes, nbr, _ = _setup()
+    j, n = 17, len(X)
+    X2 = np.vstack([X, X[j:j + 1]])
+    h2 = np.append(h, h[j])
+    share = np.ones(n + 1)
+    share[[j, n]] = 0.5
+    split = build_neighborhood(X2, h2, np.zeros(n + 1, int), share)
+    u = np.random.default_rng(2).normal(size=(n, 3)) * 0.01
+    G = np.empty((n, 3, 3))
+    G2 = np.empty((n + 1, 3, 3))
+    mls_kernels.displacement_gradients(nbr.offsets, nbr.indices, nbr.d, nbr.weight, u, G)
+    mls_kernels.displacement_gradients(split.offsets, split.indices, split.d, split.weight,
+                                       np.vstack([u, u[j:j + 1]]), G2)
+    others = np.setdiff1d(np.arange(n), [j])
+    np.testing.assert_allclose(split.A[others], nbr.A[others], rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(G2[others], G[others], rtol=1e-9, atol=1e-14)
+    unweighted = build_neighborhood(X2, h2, np.zeros(n + 1, int))
+    sees = np.unique(nbr.sources()[nbr.indices == j])
+    assert not np.allclose(unweighted.A[sees], nbr.A[sees], rtol=1e-3)
+
+
 def test_robust_inverse_lifts_degenerate_directions():
     """cond(A) is capped at 1/rcond by lifting small eigenvalues; well-conditioned A exact."""
     A = np.diag([2.0, 1.0, 1e-12])
@@ -59,18 +102,20 @@ def test_robust_inverse_lifts_degenerate_directions():
     np.testing.assert_allclose(out, np.linalg.inv(B), rtol=1e-12)
 
 
-@pytest.mark.parametrize("damping,kv", [(0.0, 0.0), (0.01, 5e5)])
-def test_internal_forces_match_numpy(damping, kv):
-    X, h, nodes, nbr, params = _setup(damping=damping, kv=kv)
+@pytest.mark.parametrize("damping,kv,weighted", [(0.0, 0.0, False), (0.01, 5e5, False),
+                                                (0.01, 5e5, True)])
+def test_internal_forces_match_numpy(damping, kv, weighted):
+    share = _shares() if weighted else None
+    X, h, nodes, nbr, params = _setup(damping=damping, kv=kv, share=share)
     n = nodes.count
     rng = np.random.default_rng(3)
     buffers = ForceBuffers.allocate(n, nbr.pair_count)
     buffers.stab_coef[:] = rng.uniform(0.0, 100.0, n)
     rows = ref.neighbours(X, h)
-    _, d_ref = ref.shape_derivatives(X, h, rows)
+    _, d_ref = ref.shape_derivatives(X, h, rows, share)
     G, S, W, pairs = ref.node_terms(X, nodes.displacement, nodes.velocity, rows, d_ref, h,
                                     nodes.volume, buffers.stab_coef, params, nodes.material,
-                                    nodes.plastic_strain)
+                                    nodes.plastic_strain, share)
     f_ref = ref.forces(rows, pairs, n)
     compute_internal_forces(nodes, nbr, params, buffers)
     np.testing.assert_allclose(buffers.G, G, rtol=1e-9, atol=1e-12)

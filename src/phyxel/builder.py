@@ -26,7 +26,7 @@ from phyxel.integrate.constraints import ConstraintSet, apply_constraints
 from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.forces import ForceBuffers, material_table, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
-from phyxel.mls.neighborhood import Neighborhood, build_neighborhood
+from phyxel.mls.neighborhood import Neighborhood, build_neighborhood, node_weights
 from phyxel.mls.transparency import PairCuts
 from phyxel.model import BodyGeometry, Explosion, Model
 from phyxel.sampling.octree import sample_volume
@@ -202,7 +202,9 @@ def build_world(scene) -> World:
     constraints = _assign_constraints(scene, nodes)
     apply_constraints(nodes, constraints, 0.0)
 
-    nbr = build_neighborhood(nodes.rest_position, nodes.support_radius, nodes.body)
+    nodes.weight_per_mass[:] = 1.0 / nodes.mass  # every initial node is one whole sample
+    nbr = build_neighborhood(nodes.rest_position, nodes.support_radius, nodes.body,
+                             node_weights(nodes))
     embedding = build_embedding(surfels.rest_position, surfels.body, nodes.rest_position,
                                 nodes.support_radius, nodes.body)
     buffers = ForceBuffers.allocate(nodes.count, nbr.pair_count)

@@ -86,6 +86,7 @@ class Nodes(_Columns):
         "origin": ((3,), np.float64),
         "initial_omega": ((), np.float64),
         "drawn_strain": ((), np.float64),
+        "weight_per_mass": ((), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -129,6 +130,11 @@ class Nodes(_Columns):
     drawn_strain = _column(
         "drawn_strain", "(n,) float64, true (Hencky) strain norm |ln U| summed over the "
         "re-references of the node's body: how far a highly plastic material has been drawn"
+    )
+    weight_per_mass = _column(
+        "weight_per_mass", "(n,) float64, MLS weight per kg [1/kg]: 1/m at the initial "
+        "sampling, inherited by the nodes split off (§4), so mass × weight_per_mass is a "
+        "node's share of its initial sample (``mls.neighborhood.node_weights``)"
     )
 
     @property

@@ -3,10 +3,10 @@
 Conventions (DESIGN.md): G_i = Σ_j (u_j − u_i) d_ijᵀ, F = I + G, Green strain
 E = ½(FᵀF − I), elastic strain E_e = E − E_p, St. Venant–Kirchhoff stress
 S = λ tr(E_e) I + 2μ E_e, node energy W_i = V_i (½ S:E_e + ½ k_v (det F − 1)²) plus the
-zero-energy-mode stabilisation ½ c_i Σ_j ω'_ij |r_ij|² with the non-affine residual
+zero-energy-mode stabilisation ½ c_i Σ_j w̃_ij |r_ij|² with the non-affine residual
 r_ij = u_j − u_i − G_i X_ij (Ganzenmüller 2015). Forces are the exact negative gradient:
 with P_i = F_i S_i + k_v (det F_i − 1) cof F_i the pair term
-∂W_i/∂u_j = V_i P_i d_ij + c_i ω'_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
+∂W_i/∂u_j = V_i P_i d_ij + c_i w̃_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
 orthogonal to the linear basis, so the stabilisation's dependence on G_i drops out).
 
 Voigt order for symmetric tensors: xx, yy, zz, yz, xz, xy (tensor components, no factor 2).
@@ -40,8 +40,9 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
     """Strain, plastic flow, stress, node energies and the pair force terms, one node per
     iteration (race free: every write is to row i or to pairs of row i).
 
-    d : (nnz, 3) shape derivatives; w : (nnz,) transparency weights ω'_ij;
-    A : (n, 3, 3) moment matrices Σ_j ω'_ij X_ij X_ijᵀ [m²];
+    d : (nnz, 3) shape derivatives; w : (nnz,) the MLS weights w̃_ij of A and d (the
+    transparency weights ω'_ij, volume-weighted: ``Neighborhood.mls_weight``);
+    A : (n, 3, 3) moment matrices Σ_j w̃_ij X_ij X_ijᵀ [m²];
     u, v : (n, 3) displacements [m], velocities [m/s];
     volume : (n,) V_i [m³]; stab_coef : (n,) c_i [N/m]; material : (n,) int32;
     params : (m, 8) material table; dt : time step [s] for plastic flow;
@@ -187,8 +188,8 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
         P21 = vi * (f20 * s5 + f21 * s1 + f22 * s3 + q * c21)
         P22 = vi * (f20 * s4 + f21 * s3 + f22 * s2 + q * c22)
 
-        # stabilisation: with X_ij = A_i d_ij / ω'_ij (d_ij = A_i⁻¹ X_ij ω'_ij) the pair term
-        # c ω' r_ij = c ω' (u_j − u_i) − c G A d_ij, and Σ ω'|r|² = Σ ω'|u_j − u_i|² − tr(GᵀG A)
+        # stabilisation: with X_ij = A_i d_ij / w̃_ij (d_ij = A_i⁻¹ X_ij w̃_ij) the pair term
+        # c w̃ r_ij = c w̃ (u_j − u_i) − c G A d_ij, and Σ w̃|r|² = Σ w̃|u_j − u_i|² − tr(GᵀG A)
         ci = stab_coef[i]
         if ci > 0.0:
             ga00 = g00 * A[i, 0, 0] + g01 * A[i, 1, 0] + g02 * A[i, 2, 0]
@@ -213,7 +214,7 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             P21 -= ci * ga21
             P22 -= ci * ga22
 
-        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c ω'_ij (u_j − u_i)
+        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c w̃_ij (u_j − u_i)
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0

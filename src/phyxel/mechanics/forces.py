@@ -57,9 +57,9 @@ def material_table(materials) -> np.ndarray:
 
 def stabilization_coefficients(strength: float, young: np.ndarray, volume: np.ndarray,
                                nbr: Neighborhood) -> np.ndarray:
-    """c_i = κ E_i V_i / Σ_j ω'_ij |X_ij|²  [N/m].
+    """c_i = κ E_i V_i / Σ_j w̃_ij |X_ij|²  [N/m] (w̃ the MLS weights, ``Neighborhood``).
 
-    The stabilisation energy ½ c_i Σ_j ω'_ij |r_ij|² then reads κ E V × (weighted mean squared
+    The stabilisation energy ½ c_i Σ_j w̃_ij |r_ij|² then reads κ E V × (weighted mean squared
     non-affine strain), so κ (``simulation.stabilization``) is dimensionless and
     resolution independent. It vanishes for any affine field, hence for rigid motion.
     Computed once, for the uncut body: cracks remove pairs from the sum Σ ω' |r|², so a
@@ -84,7 +84,7 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
     """
     _kernels.internal_forces(
-        nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight, nbr.A,
+        nbr.offsets, nbr.indices, nbr.d, nbr.mls_weight, nbr.A,
         nodes.displacement, nodes.velocity, nodes.volume, buffers.stab_coef, nodes.material,
         params, dt, update_plastic, nodes.plastic_strain, buffers.G, buffers.stress,
         buffers.energy, buffers.pair, buffers.self_term,

@@ -61,21 +61,29 @@ def _robust_inverse(A, rcond, out):
 
 
 @njit_parallel
-def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_A, out_Ainv, out_d,
-                      out_dsum, out_rank):
+def shape_derivatives(offsets, indices, X, w, node_weight, rcond, node_mask, out_A, out_Ainv,
+                      out_d, out_dsum, out_rank, out_w):
     """Moment matrices and MLS derivative vectors for the nodes where ``node_mask`` is set.
 
-    A_i = Σ_j ω'_ij X_ij X_ijᵀ,  d_ij = A_i⁻¹ X_ij ω'_ij,  dsum_i = Σ_j d_ij
-    (Müller et al. 2004, eq. 7; DESIGN.md conventions). ``out_rank`` gets 3 − dropped.
+    Weighted MLS: each neighbour counts by its node weight s_j (its share of the initial
+    sample it came from, ``neighborhood.node_weights``), relative to s_i so that A keeps the
+    size of Σ ω' X Xᵀ: w̃_ij = ω'_ij s_j / s_i,  A_i = Σ_j w̃_ij X_ij X_ijᵀ,
+    d_ij = A_i⁻¹ X_ij w̃_ij,  dsum_i = Σ_j d_ij (Müller et al. 2004, eq. 7; DESIGN.md's
+    conventions when all s are equal). A node split into k nodes of 1/k its share then leaves
+    the operator of its neighbours unchanged. ``out_w`` gets w̃ (the weights the forces'
+    stabilisation must use with this A); ``out_rank`` gets 3 − dropped.
     """
     n = offsets.shape[0] - 1
     for i in prange(n):
         if not node_mask[i]:
             continue
+        own = node_weight[i]
+        scale = 1.0 / own if own > 0.0 else 1.0
         A = np.zeros((3, 3))
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
-            wk = w[k]
+            wk = w[k] * node_weight[j] * scale
+            out_w[k] = wk
             for a in range(3):
                 xa = X[j, a] - X[i, a]
                 for b in range(3):
@@ -90,7 +98,7 @@ def shape_derivatives(offsets, indices, X, w, rcond, node_mask, out_A, out_Ainv,
             x0 = X[j, 0] - X[i, 0]
             x1 = X[j, 1] - X[i, 1]
             x2 = X[j, 2] - X[i, 2]
-            wk = w[k]
+            wk = out_w[k]
             d0 = wk * (Ainv[0, 0] * x0 + Ainv[0, 1] * x1 + Ainv[0, 2] * x2)
             d1 = wk * (Ainv[1, 0] * x0 + Ainv[1, 1] * x1 + Ainv[1, 2] * x2)
             d2 = wk * (Ainv[2, 0] * x0 + Ainv[2, 1] * x1 + Ainv[2, 2] * x2)

@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Neighborhood", "build_neighborhood", "RCOND"]
+__all__ = ["Neighborhood", "build_neighborhood", "node_weights", "RCOND"]
 
 RCOND = 1e-3
 """Eigenvalues of A_i below RCOND·λ_max are lifted to it (cond(A_i) ≤ 1/RCOND). The sampler
@@ -31,9 +31,9 @@ class Neighborhood:
     indices : (nnz,) int32 neighbour j of each pair
     weight : (nnz,) float64 base weight ω_ij
     transparency_weight : (nnz,) float64 ω'_ij (= ω_ij until a crack cuts the pair)
-    A : (n, 3, 3) float64 moment matrices A_i = Σ_j ω'_ij X_ij X_ijᵀ [m²]
+    A : (n, 3, 3) float64 moment matrices A_i = Σ_j w̃_ij X_ij X_ijᵀ [m²]
     A_inv : (n, 3, 3) float64 their (pseudo-)inverses [1/m²]
-    d : (nnz, 3) float64 shape-derivative vectors d_ij = A_i⁻¹ X_ij ω'_ij [1/m]
+    d : (nnz, 3) float64 shape-derivative vectors d_ij = A_i⁻¹ X_ij w̃_ij [1/m]
     d_sum : (n, 3) float64 Σ_j d_ij [1/m]
     rank : (n,) int8 3 minus the directions the robust inverse lifted (3 = well conditioned)
     incoming_offsets, incoming_pairs : the transpose: the pairs (i, j) whose j is a given node,
@@ -41,6 +41,15 @@ class Neighborhood:
     stiffness_ref : (n,) tr A_i⁻¹ of the uncut body, against which cut nodes are capped.
     touched : (n,) bool or None; when set, every refresh marks the nodes it recomputed, so
         resampling (§4) checks Ω only where cracks changed the weights.
+    node_weight : (n,) float64 s_j, each node's share of the initial sample it came from
+        (``node_weights``), or None (all 1). The MLS weight of a pair is
+        w̃_ij = ω'_ij s_j / s_i: a node split into k nodes of 1/k its mass (resampling, §4,
+        or the stretch filler) leaves its neighbours' operator unchanged. Counted fully,
+        the light new nodes were as stiff as their parent at a fraction of its mass and
+        lowered the stable step by up to √k. The initial sampling has s = 1, so its operator
+        is DESIGN.md's A_i = Σ_j ω'_ij X_ij X_ijᵀ (see ``node_weights`` for why not V_j).
+    mls_weight : (nnz,) float64 w̃_ij, written by ``refresh`` (the force kernel's
+        stabilisation uses it with A and d).
     """
 
     offsets: np.ndarray
@@ -56,6 +65,8 @@ class Neighborhood:
     incoming_pairs: np.ndarray
     stiffness_ref: np.ndarray | None = None
     touched: np.ndarray | None = None
+    node_weight: np.ndarray | None = None
+    mls_weight: np.ndarray | None = None
 
     @property
     def pair_count(self) -> int:
@@ -85,9 +96,12 @@ class Neighborhood:
         mask = np.ones(n, dtype=np.bool_) if node_mask is None else node_mask
         if self.touched is not None:
             self.touched |= mask
+        if self.mls_weight is None or len(self.mls_weight) != self.pair_count:
+            self.mls_weight = self.transparency_weight.copy()
+        share = np.ones(n) if self.node_weight is None else self.node_weight
         _kernels.shape_derivatives(
-            self.offsets, self.indices, rest_position, self.transparency_weight, RCOND, mask,
-            self.A, self.A_inv, self.d, self.d_sum, self.rank,
+            self.offsets, self.indices, rest_position, self.transparency_weight, share,
+            RCOND, mask, self.A, self.A_inv, self.d, self.d_sum, self.rank, self.mls_weight,
         )
         # A node whose visible neighbours no longer span 3D (a sliver left by cracks) cannot
         # measure its strain: it goes passive (d = 0: no stress, no stiffness of its own) and
@@ -109,12 +123,33 @@ class Neighborhood:
             self.d_sum[i] *= scale[i]
 
 
+def node_weights(nodes) -> np.ndarray:
+    """(n,) float64 s_i = m_i × ``weight_per_mass``: the share of its initial sample that a
+    node carries (1 for every node of the initial sampling; a node split in k carries 1/k of
+    its parent's share; a stretch filler node the sum of the shares it took from its ends).
+    Rows without a weight per mass count as whole samples.
+
+    Why not the volume V_j (a quadrature of the continuous moment Σ ω V X Xᵀ ≈ ∫ ω X Xᵀ dV),
+    which would also be invariant under splitting: the first-order MLS gradient is exact at
+    the weighted centroid of a node's neighbours, not at the node. The octree sampling is
+    fine at the boundary and coarse inside, and V-weights pull a surface node's centroid
+    towards the heavy interior nodes, so it under-measures bending strain: a cantilever
+    (tests/test_physics.py) came out 51% too soft with V-weights, 14% with equal weights
+    (measured; the energy of an imposed pure bending field was 0.81 of the continuum's,
+    against 0.98). Shares keep the validated operator of the initial sampling and make a
+    split leave it unchanged."""
+    per = nodes.weight_per_mass
+    return np.where(per > 0.0, nodes.mass * per, 1.0)
+
+
 def build_neighborhood(rest_position: np.ndarray, support_radius: np.ndarray,
-                       group: np.ndarray) -> Neighborhood:
+                       group: np.ndarray, node_weight: np.ndarray | None = None
+                       ) -> Neighborhood:
     """All pairs within each node's support radius, among nodes of the same ``group`` (body).
 
     rest_position : (n, 3) float64 [m]; support_radius : (n,) float64 h_i [m];
-    group : (n,) int, nodes of different groups never interact.
+    group : (n,) int, nodes of different groups never interact; node_weight : (n,) float64
+    the nodes' MLS weights (``node_weights``; None: all 1).
     """
     n = len(rest_position)
     rows: list[np.ndarray] = [np.empty(0, dtype=np.int64)] * n
@@ -149,6 +184,7 @@ def build_neighborhood(rest_position: np.ndarray, support_radius: np.ndarray,
         rank=np.zeros(n, dtype=np.int8),
         incoming_offsets=incoming_offsets,
         incoming_pairs=order.astype(np.int64),
+        node_weight=None if node_weight is None else np.array(node_weight, dtype=np.float64),
     )
     nbr.refresh(rest_position)
     return nbr

@@ -18,7 +18,7 @@ from phyxel.fracture.surface import CrackSet
 from phyxel.fracture.surfels import visibility_points
 from phyxel.mechanics.forces import ForceBuffers, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
-from phyxel.mls.neighborhood import build_neighborhood
+from phyxel.mls.neighborhood import build_neighborhood, node_weights
 from phyxel.mls.transparency import PairCuts, cut_pairs, normalise
 from phyxel.state import SHEET_FRACTURE
 
@@ -78,7 +78,7 @@ def rebuild_derived(world, changed: np.ndarray, surfel_rows: np.ndarray | None =
     X, h = nodes.rest_position, nodes.support_radius
     n = nodes.count
     old, old_cuts = world.neighborhood, world.pair_cuts
-    nbr = build_neighborhood(X, h, nodes.body)
+    nbr = build_neighborhood(X, h, nodes.body, node_weights(nodes))
     stabilization = node_stabilization(model.stabilization, model.material_params, nodes, nbr)
     source = nbr.sources()
     old_source = old.sources()
