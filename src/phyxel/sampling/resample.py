@@ -31,6 +31,7 @@ from phyxel.integrate import timestep
 from phyxel.mechanics import _kernels as mech
 from phyxel.mls._kernels import displacement_gradients as field_gradients
 from phyxel.sampling.rebuild import rebuild_derived
+from phyxel.sampling.supports import adapted_supports
 
 __all__ = ["resample_stage", "resample", "deficient_nodes", "inside_body", "MAX_PASSES"]
 
@@ -165,9 +166,16 @@ def _split(world, parents: np.ndarray, counts: np.ndarray,
     nodes.mass[parents] -= (pieces - 1) * share_mass
     nodes.volume[parents] -= (pieces - 1) * share_volume
     nodes.velocity[parents] -= correction
+    before = nodes.support_radius[parents].copy()
     nodes.support_radius[parents] = radius
     nodes.spacing[parents] *= pieces ** (-1.0 / 3.0)
     new = nodes.append(**rows)
+    # the radii shrink only as far as the nodes around allow (``sampling.supports``)
+    family = np.concatenate([parents, new])
+    floor = np.minimum(world.model.resample_omega, nodes.initial_omega[family])
+    nodes.support_radius[family] = adapted_supports(
+        nodes.rest_position, family, floor, nodes.support_radius[family],
+        np.concatenate([before, before[local]]))
     changed = np.zeros(nodes.count, bool)
     changed[new] = True
     changed[parents] = True

@@ -18,13 +18,16 @@ it. The new node is made of a share of each free end: an end that gives to c new
 exactly, and each share carries its end's velocity, so linear momentum is too. Displacement
 and plastic strain are the mass-weighted mean of the ends' (the linear interpolation along
 the pair, exact for an affine field); supports and spacings keep the ratio h³/V of the ends
-(the density rule of §4), never below the body's minimum support radius.
+(the density rule of §4), never below the body's minimum support radius, and shrink only as
+far as the nodes around allow (``sampling.supports``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from phyxel.sampling.supports import adapted_supports
 
 __all__ = ["fill_stretched_gaps", "STRETCHED", "REACH", "SEPARATION"]
 
@@ -33,6 +36,8 @@ STRETCHED = 1.05
 REACH = 0.8
 """...and it now spans more than this fraction of the smaller support (ω(0.8) ≈ 0.03: the
 two ends barely see each other any more)."""
+OMEGA_MIN = 10.0
+"""Ω_min of the paper (§4), for the support radii when resampling is off."""
 SEPARATION = 0.3
 """A new node keeps at least this fraction of its ends' support radius from every other node
 (supports stop shrinking at the body's minimum radius, so this bounds the refinement)."""
@@ -100,12 +105,22 @@ def fill_stretched_gaps(world, old_rest: np.ndarray, members: np.ndarray) -> np.
     length = np.linalg.norm(X[pairs[:, 1]] - X[pairs[:, 0]], axis=1)
     chosen = _greedy(mid, gap, np.argsort(-length, kind="stable"))
     pairs, mid = pairs[chosen], mid[chosen]
-    return _insert(nodes, pairs, mid, world.model.min_support_radius)
+    new, givers, high = _insert(nodes, pairs, mid, world.model.min_support_radius)
+    # the radii shrink only as far as the nodes around allow (``sampling.supports``)
+    family = np.concatenate([givers, new])
+    omega_min = world.model.resample_omega if world.model.resample_omega > 0 else OMEGA_MIN
+    floor = np.minimum(omega_min, nodes.initial_omega[family])
+    nodes.support_radius[family] = adapted_supports(
+        nodes.rest_position, family, floor, nodes.support_radius[family], high)
+    return new
 
 
-def _insert(nodes, pairs: np.ndarray, points: np.ndarray, min_radius: np.ndarray) -> np.ndarray:
+def _insert(nodes, pairs: np.ndarray, points: np.ndarray, min_radius: np.ndarray):
     """Append one node per pair at ``points``, made of shares of the pair's free ends
-    (at least one end of each pair is free)."""
+    (at least one end of each pair is free). Their radii and the givers' follow the density
+    rule (h³/V kept); returns the new nodes, the givers and the radii each of them (givers,
+    then new nodes) may keep at most (the giver's before, the larger of the new node's
+    ends')."""
     k = len(pairs)
     donor = pairs.reshape(-1)                        # (2k,) both ends of every new node
     owner = np.repeat(np.arange(k), 2)
@@ -151,9 +166,12 @@ def _insert(nodes, pairs: np.ndarray, points: np.ndarray, min_radius: np.ndarray
     gave_volume = np.bincount(donor[gives], weights=volume_share[gives],
                               minlength=nodes.count)
     scale = np.cbrt(kept)
+    high = np.concatenate([nodes.support_radius[givers],
+                           np.maximum(nodes.support_radius[pairs[:, 0]],
+                                      nodes.support_radius[pairs[:, 1]])])
     nodes.mass[givers] -= gave_mass[givers]
     nodes.volume[givers] -= gave_volume[givers]
     nodes.support_radius[givers] = np.maximum(min_radius[nodes.body[givers]],
                                               nodes.support_radius[givers] * scale)
     nodes.spacing[givers] *= scale
-    return nodes.append(**rows)
+    return nodes.append(**rows), givers, high
