@@ -101,6 +101,61 @@ def test_resampling_in_a_step_mends_what_a_crack_left():
     assert np.isfinite(sim.nodes.displacement).all()
 
 
+def test_nodes_split_into_lighter_ones_leave_the_stable_step():
+    """A quarter of a bar's nodes split in four (their supports kept): the new nodes carry
+    a quarter of their parent's share of the MLS sums, so the discrete operator, and with it
+    the highest frequency ω_max (the leap-frog limit 2/ω_max), barely changes. Counted fully,
+    they were as stiff as their parent at a quarter of its mass: ω_max grew 1.85×."""
+    from phyxel.integrate.timestep import max_frequency
+    from phyxel.sampling.rebuild import rebuild_derived
+    from phyxel.sampling.resample import _split
+
+    sim = Simulation(Scene.from_toml(GUM_BAR, base_dir="."))
+    world = sim._world
+
+    def omega():
+        nodes = world.nodes
+        return max_frequency(nodes, world.neighborhood, sim.model.material_params,
+                             world.buffers.stab_coef, iterations=200)
+
+    before = omega()
+    n = sim.nodes.count
+    rng = np.random.default_rng(0)
+    parents = np.sort(rng.choice(n, size=n // 4, replace=False))
+    h = sim.nodes.support_radius.copy()
+    changed, owner = _split(world, parents, np.full(len(parents), 3), rng)
+    sim.nodes.support_radius[parents] = h[parents]
+    sim.nodes.support_radius[n:] = h[owner]
+    rebuild_derived(world, changed)
+    assert sim.nodes.count > 1.7 * n
+    assert omega() < 1.15 * before
+
+
+def test_a_lone_split_node_keeps_a_support_that_reaches_its_neighbours():
+    """A node split in seven (as one with Ω = 4 would be): by the density rule its radius
+    would shrink to 7^(-1/3) = 0.52 of its own and reach a handful of nodes; it shrinks only
+    as far as Ω_min nodes stay within 1/REACH of it, and never grows."""
+    from phyxel.sampling.resample import _split
+    from phyxel.sampling.supports import REACH
+
+    sim = _cube()
+    world = sim._world
+    X = sim.nodes.rest_position
+    i = int(np.argmin(np.linalg.norm(X, axis=1)))
+    h = sim.nodes.support_radius[i]
+    n = sim.nodes.count
+    changed, _ = _split(world, np.array([i]), np.array([6]), np.random.default_rng(0))
+    family = np.flatnonzero(changed)
+    assert len(family) == 7
+    nodes = sim.nodes
+    for j in family:
+        dist = np.linalg.norm(nodes.rest_position - nodes.rest_position[j], axis=1)
+        seen = np.count_nonzero(dist < nodes.support_radius[j] / REACH * (1 + 1e-9)) - 1
+        assert seen >= 10 or nodes.support_radius[j] == h
+        assert nodes.support_radius[j] <= h
+    assert nodes.count == n + 6
+
+
 def _tensor(voigt):
     return np.array([[voigt[0], voigt[5], voigt[4]], [voigt[5], voigt[1], voigt[3]],
                      [voigt[4], voigt[3], voigt[2]]])
@@ -155,8 +210,41 @@ def test_a_cracked_body_does_not_rereference():
     sim = Simulation(Scene.from_toml(text, base_dir="."))
     sim.add_crack_surface(planar_cut([0.0, 0.0, 0.013], [0.0, 0.0, 1.0], 0.05))
     sim.nodes.displacement[:] = 0.1 * sim.nodes.rest_position
+    sim.nodes.plastic_strain[:, :3] = 0.1  # flowed far past the bound
     sim._update_forces()
     assert not rereference_stage(sim._world)
+
+
+def test_only_plastic_flow_rereferences_and_at_most_once_in_a_while():
+    """An elastic strain past the bound leaves the rest shape (a re-reference would keep it
+    anyway); the plastic strain that flowed since the last re-reference moves it, at most
+    once in MIN_INTERVAL of a frame; the rest volumes keep one density per body."""
+    from phyxel.mechanics.rereference import MIN_INTERVAL
+
+    text = CUBE.replace("poisson = 0.3", "poisson = 0.3\nrereference_strain = 0.1")
+    sim = Simulation(Scene.from_toml(text, base_dir="."))
+    nodes = sim.nodes
+    X = nodes.rest_position
+    nodes.displacement[:] = 0.2 * X + 0.3 * X * X  # elastic, not homogeneous
+    sim._update_forces()
+    world = sim._world
+    assert not rereference_stage(world)
+    G = sim.displacement_gradient.copy()
+    F = np.eye(3) + G
+    E = 0.5 * (np.einsum("nab,nac->nbc", F, F) - np.eye(3))
+    nodes.plastic_strain[:] = np.stack([E[:, 0, 0], E[:, 1, 1], E[:, 2, 2], E[:, 1, 2],
+                                        E[:, 0, 2], E[:, 0, 1]], axis=1)
+    volume = (nodes.volume * np.linalg.det(F)).sum()
+    assert rereference_stage(world)
+    nodes = sim.nodes
+    np.testing.assert_allclose(nodes.volume.sum(), volume, rtol=1e-12)
+    density = nodes.mass / nodes.volume
+    np.testing.assert_allclose(density, density[0], rtol=1e-12)
+    nodes.plastic_strain[:, :3] += 0.2  # flows again at once: it must wait
+    sim._update_forces()
+    assert not rereference_stage(world)
+    world.time += MIN_INTERVAL * sim.model.frame_time
+    assert rereference_stage(world)
 
 
 GUM_BAR = """

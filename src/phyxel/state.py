@@ -87,6 +87,7 @@ class Nodes(_Columns):
         "initial_omega": ((), np.float64),
         "drawn_strain": ((), np.float64),
         "weight_per_mass": ((), np.float64),
+        "reference_plastic_strain": ((6,), np.float64),
     }
 
     rest_position = _column("rest_position", "(n, 3) float64, rest (material) positions X [m]")
@@ -130,6 +131,10 @@ class Nodes(_Columns):
     drawn_strain = _column(
         "drawn_strain", "(n,) float64, true (Hencky) strain norm |ln U| summed over the "
         "re-references of the node's body: how far a highly plastic material has been drawn"
+    )
+    reference_plastic_strain = _column(
+        "reference_plastic_strain", "(n, 6) float64, the plastic strain E_p right after the "
+        "node's last re-reference (zero before): what has flowed since is E_p minus it"
     )
     weight_per_mass = _column(
         "weight_per_mass", "(n,) float64, MLS weight per kg [1/kg]: 1/m at the initial "

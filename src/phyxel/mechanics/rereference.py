@@ -45,11 +45,15 @@ from phyxel.sampling.rebuild import rebuild_derived
 from phyxel.sampling.stretch import fill_stretched_gaps
 from phyxel.state import SHEET_BOUNDARY
 
-__all__ = ["rereference_stage", "rereference", "strain_norm", "cracked_bodies"]
+__all__ = ["rereference_stage", "rereference", "strain_norm", "plastic_flow",
+           "cracked_bodies"]
 
 log = logging.getLogger(__name__)
 
 _VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+
+MIN_INTERVAL = 0.25
+"""A body re-references at most once in this fraction of a frame (see ``rereference_stage``)."""
 
 
 def _tensor(voigt: np.ndarray) -> np.ndarray:
@@ -80,9 +84,26 @@ def cracked_bodies(world) -> set[int]:
             for c in range(len(world.crack_surfaces))}
 
 
+def plastic_flow(nodes) -> np.ndarray:
+    """(n,) norm of the plastic strain that flowed since each node's last re-reference,
+    |E_p − E_p,ref| (``Nodes.reference_plastic_strain``), off-diagonals counted twice."""
+    flow = _tensor(nodes.plastic_strain - nodes.reference_plastic_strain)
+    return np.sqrt(np.einsum("nab,nab->n", flow, flow))
+
+
 def rereference_stage(world) -> bool:
-    """Re-reference every uncracked body whose largest Green strain norm exceeds its
-    material's ``rereference_strain``. Returns True if any body did. Nodes drawn past their
+    """Re-reference every uncracked body in which the plastic strain that flowed since its
+    last re-reference (``plastic_flow``) exceeds its material's ``rereference_strain`` at
+    some node. Returns True if any body did.
+
+    The criterion is on the plastic flow, not on the whole strain: a re-reference only
+    moves the rest shape, and keeps the elastic strain (as a negative plastic strain), so an
+    elastic strain past the bound re-referenced at every step in which it lasted (the clay
+    lump of ``scenes/clay_drop.toml`` hits the ground at v/c ≈ 0.27: 34 re-references in
+    its impact frame, each one packing its nodes closer, until the step collapsed). And a
+    body re-references at most once in MIN_INTERVAL of a frame: a few nodes crushed at a
+    contact flow fast enough to pass any bound at every step, and each re-reference rebuilds
+    the node graph and re-embeds the surfels. Nodes drawn past their
     ductile strain lose their strength first (``mechanics.ductile``), checked in the step
     before each fracture update, the only reader of the thresholds (every step cost 1.5 ms
     of Hencky strains at the paper's gum resolution, with the update every ~10 steps)."""
@@ -95,15 +116,21 @@ def rereference_stage(world) -> bool:
     limit = bound[nodes.material]
     if not (np.isfinite(limit).any()):
         return False
-    norm = strain_norm(world.buffers.G)
-    over = np.unique(nodes.body[norm > limit])
+    over = np.unique(nodes.body[plastic_flow(nodes) > limit])
     if len(over) == 0:
         return False
     cracked = cracked_bodies(world)
-    bodies = [int(b) for b in over if int(b) not in cracked]
+    last = getattr(world, "last_rereference", None)
+    if last is None:
+        last = world.last_rereference = {}
+    wait = MIN_INTERVAL * world.model.frame_time
+    bodies = [int(b) for b in over if int(b) not in cracked
+              and world.time - last.get(int(b), -np.inf) >= wait - 1e-12]
     if not bodies:
         return False
     rereference(world, bodies)
+    for b in bodies:
+        last[b] = world.time
     return True
 
 
@@ -128,6 +155,26 @@ def _smooth_positions(world, G: np.ndarray) -> np.ndarray:
     for c in range(3):
         out[:, c] = np.bincount(source, weights=weight * guess[:, c], minlength=nodes.count)
     return np.where((total > 0)[:, None], out, x)
+
+
+def _rest_volumes(nodes, rows: np.ndarray, det: np.ndarray) -> np.ndarray:
+    """(len(rows),) the rest volumes of the re-referenced nodes ``rows``: each body's current
+    volume Σ V det F shared out in proportion to mass, so the rest density stays uniform in
+    a body. Exact for a homogeneous deformation (V det F at every node).
+
+    Not V_i det F_i node by node: where the flow leaves a node few, one-sided neighbours its
+    MLS gradient is poor, and det F compounds over the re-references. In the clay drop's
+    impact, ρV/m went from 1 to between −3.5 and 145 within one frame (det F of single nodes
+    from −1.3 to 2.3), and a node 63 times too voluminous for its mass was 63 times too stiff
+    for the time step."""
+    body = nodes.body[rows]
+    out = np.empty(len(rows))
+    for b in np.unique(body):
+        mine = body == b
+        current = float(np.sum(nodes.volume[rows[mine]] * det[mine]))
+        mass = nodes.mass[rows[mine]]
+        out[mine] = mass * (current / float(mass.sum()))
+    return out
 
 
 def rereference(world, bodies: list[int]) -> None:
@@ -164,9 +211,10 @@ def rereference(world, bodies: list[int]) -> None:
     new_rest = np.where(free[:, None], smooth, x)
     nodes.rest_position[rows] = new_rest
     nodes.displacement[rows] = x - new_rest
-    nodes.volume[rows] *= np.linalg.det(F)
-    nodes.spacing[rows] *= np.cbrt(np.linalg.det(F))
+    nodes.volume[rows] = _rest_volumes(nodes, rows, np.linalg.det(F))
+    nodes.spacing[rows] *= np.cbrt(np.clip(np.linalg.det(F), 0.5, 2.0))
     nodes.plastic_strain[rows] = -_voigt(pushed)
+    nodes.reference_plastic_strain[rows] = nodes.plastic_strain[rows]
     nodes.drawn_strain[rows] += hencky_norm(F)
     bodies_geometry = list(world.model.bodies)
     for b in bodies:

@@ -148,6 +148,7 @@ def _insert(nodes, pairs: np.ndarray, points: np.ndarray, min_radius: np.ndarray
     rows["displacement"] = mean(nodes.displacement)
     rows["velocity"] = mean(nodes.velocity)      # each share carries its end's momentum
     rows["plastic_strain"] = mean(nodes.plastic_strain)
+    rows["reference_plastic_strain"] = mean(nodes.reference_plastic_strain)
     rows["drawn_strain"] = mean(nodes.drawn_strain)
     # its MLS weight is the sum of the sample shares it took (mass shares × weight per mass)
     rows["weight_per_mass"] = mean(nodes.weight_per_mass)

@@ -32,7 +32,8 @@ def adapted_supports(rest_position: np.ndarray, rows: np.ndarray, floor: np.ndar
                      low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """(len(rows),) support radii [m] of the nodes ``rows``: REACH × the distance from each to
     its ⌈floor⌉-th nearest other node among ``rest_position`` (all nodes, after the
-    refinement), clipped to [low, high] (the density rule's radius, the radius before)."""
+    refinement), clipped to [low, high] (the density rule's radius, the radius before; a
+    refined node's support never grows past ``high``)."""
     rows = np.asarray(rows, np.int64)
     if len(rows) == 0:
         return np.zeros(0)
@@ -41,4 +42,4 @@ def adapted_supports(rest_position: np.ndarray, rows: np.ndarray, floor: np.ndar
     dist, _ = cKDTree(rest_position).query(rest_position[rows], k=int(need.max()))
     dist = dist.reshape(len(rows), -1)
     reach = REACH * dist[np.arange(len(rows)), need - 1]
-    return np.clip(reach, low, np.maximum(low, high))
+    return np.clip(reach, np.minimum(low, high), high)
