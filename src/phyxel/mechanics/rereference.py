@@ -2,14 +2,15 @@
 
 A fixed reference configuration serves elastic and moderately plastic materials; a body that
 flows far from its rest shape (bubble gum, clay) takes its current shape as its new rest shape
-when its Green strain grows past its material's ``rereference_strain``:
+when the plastic strain that flowed since its last re-reference grows past its material's
+``rereference_strain`` (see ``rereference_stage``):
 
 * X ← x̄, the affine part of x = X + u about each node, u ← x − x̄ (zero for a smooth
-  deformation; see ``_smooth_positions``), V ← V det F (the rest volume of the current
-  shape); velocities stay; support radii stay (the paper's fixed supports), and every node
-  pair the flow stretched out of reach gets a node between its ends
-  (``sampling.stretch.fill_stretched_gaps``), so the body stays connected and its node count
-  grows as it is drawn out;
+  deformation; see ``_smooth_positions``), V ← the body's Σ V det F (the rest volume of the
+  current shape) shared out by mass (``_rest_volumes``); velocities stay; support radii
+  stay (the paper's fixed supports), and every node pair the flow stretched out of reach
+  gets a node between its ends (``sampling.stretch.fill_stretched_gaps``), so the body stays
+  connected and its node count grows as it is drawn out;
 * the plastic strain is absorbed by the new rest shape; the elastic strain is kept, pushed
   forward to the new frame, as a negative plastic strain: E_p ← −F⁻ᵀ (E − E_p) F⁻¹, so the
   stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
