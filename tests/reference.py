@@ -79,7 +79,8 @@ def node_terms(X, u, v, rows, d_all, h, volume, stab, params, mat, Ep, share=Non
         S_out[i] = to_voigt(S)
         W[i] = volume[i] * (0.5 * np.sum(S * E) + 0.5 * kv * (J - 1) ** 2) \
             + 0.5 * stab[i] * np.sum(w * np.sum(r * r, axis=1))
-        pairs.append(volume[i] * d @ P.T + stab[i] * w[:, None] * r)
+        rv = v[js] - v[i] - Xij @ gd.T  # the non-affine motion's rate, damped with τ
+        pairs.append(volume[i] * d @ P.T + stab[i] * w[:, None] * (r + tau * rv))
     return G, S_out, W, pairs
 
 

@@ -8,6 +8,8 @@ r_ij = u_j − u_i − G_i X_ij (Ganzenmüller 2015). Forces are the exact negat
 with P_i = F_i S_i + k_v (det F_i − 1) cof F_i the pair term
 ∂W_i/∂u_j = V_i P_i d_ij + c_i w̃_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
 orthogonal to the linear basis, so the stabilisation's dependence on G_i drops out).
+With Kelvin–Voigt damping (time τ) the residual's rate ṙ_ij = v_j − v_i − L_i X_ij is damped
+too: pair term c_i τ w̃_ij ṙ_ij (zero for any affine motion, so for rigid motion).
 
 Voigt order for symmetric tensors: xx, yy, zz, yz, xz, xy (tensor components, no factor 2).
 Material parameter columns: see ``MATERIAL_COLUMNS``.
@@ -213,8 +215,25 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             P20 -= ci * ga20
             P21 -= ci * ga21
             P22 -= ci * ga22
+            if tau > 0.0:
+                # Kelvin–Voigt damping of the stabilised (non-affine) motion too: the
+                # residual's rate ṙ_ij = v_j − v_i − L_i X_ij, pair term c τ w̃ ṙ_ij. A node
+                # its neighbours barely weigh (a small share) is held by its stabilisation
+                # alone, and its strain rate does not see its own jitter (Σ d small)
+                ct = ci * tau
+                P00 -= ct * (h00 * A[i, 0, 0] + h01 * A[i, 1, 0] + h02 * A[i, 2, 0])
+                P01 -= ct * (h00 * A[i, 0, 1] + h01 * A[i, 1, 1] + h02 * A[i, 2, 1])
+                P02 -= ct * (h00 * A[i, 0, 2] + h01 * A[i, 1, 2] + h02 * A[i, 2, 2])
+                P10 -= ct * (h10 * A[i, 0, 0] + h11 * A[i, 1, 0] + h12 * A[i, 2, 0])
+                P11 -= ct * (h10 * A[i, 0, 1] + h11 * A[i, 1, 1] + h12 * A[i, 2, 1])
+                P12 -= ct * (h10 * A[i, 0, 2] + h11 * A[i, 1, 2] + h12 * A[i, 2, 2])
+                P20 -= ct * (h20 * A[i, 0, 0] + h21 * A[i, 1, 0] + h22 * A[i, 2, 0])
+                P21 -= ct * (h20 * A[i, 0, 1] + h21 * A[i, 1, 1] + h22 * A[i, 2, 1])
+                P22 -= ct * (h20 * A[i, 0, 2] + h21 * A[i, 1, 2] + h22 * A[i, 2, 2])
+        ct = ci * tau
 
-        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c w̃_ij (u_j − u_i)
+        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c w̃_ij (u_j − u_i), and the damping
+        # of the stabilised motion c τ w̃_ij (v_j − v_i) − c τ L A d_ij
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
@@ -224,9 +243,13 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             d1 = d[k, 1]
             d2 = d[k, 2]
             cw = ci * w[k]
-            q0 = P00 * d0 + P01 * d1 + P02 * d2 + cw * (u[j, 0] - u[i, 0])
-            q1 = P10 * d0 + P11 * d1 + P12 * d2 + cw * (u[j, 1] - u[i, 1])
-            q2 = P20 * d0 + P21 * d1 + P22 * d2 + cw * (u[j, 2] - u[i, 2])
+            cd = ct * w[k]
+            q0 = (P00 * d0 + P01 * d1 + P02 * d2 + cw * (u[j, 0] - u[i, 0])
+                  + cd * (v[j, 0] - v[i, 0]))
+            q1 = (P10 * d0 + P11 * d1 + P12 * d2 + cw * (u[j, 1] - u[i, 1])
+                  + cd * (v[j, 1] - v[i, 1]))
+            q2 = (P20 * d0 + P21 * d1 + P22 * d2 + cw * (u[j, 2] - u[i, 2])
+                  + cd * (v[j, 2] - v[i, 2]))
             out_pair[k, 0] = q0
             out_pair[k, 1] = q1
             out_pair[k, 2] = q2

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from phyxel.mls.neighborhood import node_weights
 from phyxel.sampling.supports import adapted_supports
 
 __all__ = ["fill_stretched_gaps", "STRETCHED", "REACH", "SEPARATION"]
@@ -36,6 +37,10 @@ STRETCHED = 1.05
 REACH = 0.8
 """...and it now spans more than this fraction of the smaller support (ω(0.8) ≈ 0.03: the
 two ends barely see each other any more)."""
+MIN_SHARE = 1.0 / 64.0
+"""A node that carries no more than this share of its initial sample gives no more: in the
+clay drop's spreading top, a node that gave at every re-reference was down to 1/1100 of a
+sample and jittered at 7 m/s in the resting lump."""
 OMEGA_MIN = 10.0
 """Ω_min of the paper (§4), for the support radii when resampling is off."""
 SEPARATION = 0.3
@@ -85,7 +90,7 @@ def fill_stretched_gaps(world, old_rest: np.ndarray, members: np.ndarray) -> np.
     X = nodes.rest_position
     pairs = stretched_pairs(old_rest, X, nodes.support_radius, nbr.sources(), nbr.indices,
                             nbr.transparency_weight > 0, members)
-    free = nodes.constraint < 0
+    free = (nodes.constraint < 0) & (node_weights(nodes) > MIN_SHARE)
     if len(pairs):
         pairs = pairs[free[pairs[:, 0]] | free[pairs[:, 1]]]
     if len(pairs) == 0:
@@ -124,7 +129,8 @@ def _insert(nodes, pairs: np.ndarray, points: np.ndarray, min_radius: np.ndarray
     k = len(pairs)
     donor = pairs.reshape(-1)                        # (2k,) both ends of every new node
     owner = np.repeat(np.arange(k), 2)
-    gives = nodes.constraint[donor] < 0  # every pair has a free end (fill_stretched_gaps)
+    # every pair has an end free to give (fill_stretched_gaps)
+    gives = (nodes.constraint[donor] < 0) & (node_weights(nodes)[donor] > MIN_SHARE)
     count = np.bincount(donor[gives], minlength=nodes.count)
     share = np.zeros(2 * k)
     share[gives] = 1.0 / (count[donor[gives]] + 1.0)
