@@ -80,6 +80,8 @@ def node_terms(X, u, v, rows, d_all, h, volume, stab, params, mat, Ep, share=Non
         W[i] = volume[i] * (0.5 * np.sum(S * E) + 0.5 * kv * (J - 1) ** 2) \
             + 0.5 * stab[i] * np.sum(w * np.sum(r * r, axis=1))
         rv = v[js] - v[i] - Xij @ gd.T  # the non-affine motion's rate, damped with τ
+        e = Xij + u[js] - u[i]          # along the current pair direction
+        rv = (np.sum(rv * e, axis=1) / np.sum(e * e, axis=1))[:, None] * e
         pairs.append(volume[i] * d @ P.T + stab[i] * w[:, None] * (r + tau * rv))
     return G, S_out, W, pairs
 

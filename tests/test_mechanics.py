@@ -104,6 +104,13 @@ def test_internal_forces_are_free_of_net_force_and_torque():
     assert np.abs(f.sum(0)).max() < 1e-12 * total
     torque = np.cross(nodes.position, f).sum(0)
     assert np.abs(torque).max() < 1e-11 * total * np.abs(nodes.position).max()
+    # with the stabilisation and its damping (central pair forces) too
+    buffers.stab_coef[:] = np.random.default_rng(5).uniform(10.0, 100.0, len(f))
+    f = compute_internal_forces(nodes, nbr, _params(kv=2e5, damping=0.01), buffers)
+    total = np.abs(f).sum()
+    assert np.abs(f.sum(0)).max() < 1e-12 * total
+    torque = np.cross(nodes.position, f).sum(0)
+    assert np.abs(torque).max() < 1e-11 * total * np.abs(nodes.position).max()
 
 
 def _single_patch_stress(J):

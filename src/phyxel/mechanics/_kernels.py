@@ -9,7 +9,8 @@ with P_i = F_i S_i + k_v (det F_i − 1) cof F_i the pair term
 ∂W_i/∂u_j = V_i P_i d_ij + c_i w̃_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
 orthogonal to the linear basis, so the stabilisation's dependence on G_i drops out).
 With Kelvin–Voigt damping (time τ) the residual's rate ṙ_ij = v_j − v_i − L_i X_ij is damped
-too: pair term c_i τ w̃_ij ṙ_ij (zero for any affine motion, so for rigid motion).
+too, along the current pair direction e_ij (central, so free of torque): pair term
+c_i τ w̃_ij (ṙ_ij·e_ij) e_ij / |e_ij|² (zero for any affine motion, so for rigid motion).
 
 Voigt order for symmetric tensors: xx, yy, zz, yz, xz, xy (tensor components, no factor 2).
 Material parameter columns: see ``MATERIAL_COLUMNS``.
@@ -215,25 +216,12 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             P20 -= ci * ga20
             P21 -= ci * ga21
             P22 -= ci * ga22
-            if tau > 0.0:
-                # Kelvin–Voigt damping of the stabilised (non-affine) motion too: the
-                # residual's rate ṙ_ij = v_j − v_i − L_i X_ij, pair term c τ w̃ ṙ_ij. A node
-                # its neighbours barely weigh (a small share) is held by its stabilisation
-                # alone, and its strain rate does not see its own jitter (Σ d small)
-                ct = ci * tau
-                P00 -= ct * (h00 * A[i, 0, 0] + h01 * A[i, 1, 0] + h02 * A[i, 2, 0])
-                P01 -= ct * (h00 * A[i, 0, 1] + h01 * A[i, 1, 1] + h02 * A[i, 2, 1])
-                P02 -= ct * (h00 * A[i, 0, 2] + h01 * A[i, 1, 2] + h02 * A[i, 2, 2])
-                P10 -= ct * (h10 * A[i, 0, 0] + h11 * A[i, 1, 0] + h12 * A[i, 2, 0])
-                P11 -= ct * (h10 * A[i, 0, 1] + h11 * A[i, 1, 1] + h12 * A[i, 2, 1])
-                P12 -= ct * (h10 * A[i, 0, 2] + h11 * A[i, 1, 2] + h12 * A[i, 2, 2])
-                P20 -= ct * (h20 * A[i, 0, 0] + h21 * A[i, 1, 0] + h22 * A[i, 2, 0])
-                P21 -= ct * (h20 * A[i, 0, 1] + h21 * A[i, 1, 1] + h22 * A[i, 2, 1])
-                P22 -= ct * (h20 * A[i, 0, 2] + h21 * A[i, 1, 2] + h22 * A[i, 2, 2])
-        ct = ci * tau
-
         # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c w̃_ij (u_j − u_i), and the damping
-        # of the stabilised motion c τ w̃_ij (v_j − v_i) − c τ L A d_ij
+        # of the stabilised motion: the non-affine rate ṙ_ij = v_j − v_i − L_i X_ij along the
+        # current pair direction e (a central pair force: no torque), c τ w̃ (ṙ·e) e / |e|².
+        # A node its neighbours barely weigh (a small share) is held by its stabilisation
+        # alone, and its strain rate does not see its own jitter (Σ d small)
+        ct = ci * tau
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
@@ -243,13 +231,26 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             d1 = d[k, 1]
             d2 = d[k, 2]
             cw = ci * w[k]
-            cd = ct * w[k]
-            q0 = (P00 * d0 + P01 * d1 + P02 * d2 + cw * (u[j, 0] - u[i, 0])
-                  + cd * (v[j, 0] - v[i, 0]))
-            q1 = (P10 * d0 + P11 * d1 + P12 * d2 + cw * (u[j, 1] - u[i, 1])
-                  + cd * (v[j, 1] - v[i, 1]))
-            q2 = (P20 * d0 + P21 * d1 + P22 * d2 + cw * (u[j, 2] - u[i, 2])
-                  + cd * (v[j, 2] - v[i, 2]))
+            q0 = P00 * d0 + P01 * d1 + P02 * d2 + cw * (u[j, 0] - u[i, 0])
+            q1 = P10 * d0 + P11 * d1 + P12 * d2 + cw * (u[j, 1] - u[i, 1])
+            q2 = P20 * d0 + P21 * d1 + P22 * d2 + cw * (u[j, 2] - u[i, 2])
+            if ct > 0.0 and w[k] > 0.0:
+                # X_ij = A_i d_ij / w̃_ij (d_ij = A_i⁻¹ X_ij w̃_ij)
+                x0 = (A[i, 0, 0] * d0 + A[i, 0, 1] * d1 + A[i, 0, 2] * d2) / w[k]
+                x1 = (A[i, 1, 0] * d0 + A[i, 1, 1] * d1 + A[i, 1, 2] * d2) / w[k]
+                x2 = (A[i, 2, 0] * d0 + A[i, 2, 1] * d1 + A[i, 2, 2] * d2) / w[k]
+                r0 = v[j, 0] - v[i, 0] - (h00 * x0 + h01 * x1 + h02 * x2)
+                r1 = v[j, 1] - v[i, 1] - (h10 * x0 + h11 * x1 + h12 * x2)
+                r2 = v[j, 2] - v[i, 2] - (h20 * x0 + h21 * x1 + h22 * x2)
+                e0 = x0 + u[j, 0] - u[i, 0]
+                e1 = x1 + u[j, 1] - u[i, 1]
+                e2 = x2 + u[j, 2] - u[i, 2]
+                ee = e0 * e0 + e1 * e1 + e2 * e2
+                if ee > 0.0:
+                    sd = ct * w[k] * (r0 * e0 + r1 * e1 + r2 * e2) / ee
+                    q0 += sd * e0
+                    q1 += sd * e1
+                    q2 += sd * e2
             out_pair[k, 0] = q0
             out_pair[k, 1] = q1
             out_pair[k, 2] = q2
