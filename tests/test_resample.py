@@ -201,9 +201,6 @@ def test_rereference_keeps_mass_shape_and_stress(F, elastic):
     assert np.abs(nodes.displacement).max() < 1e-12  # an affine field has no residual
     np.testing.assert_allclose(nodes.volume.sum(), volume * np.linalg.det(F), rtol=1e-12)
     np.testing.assert_allclose(sim.surfels.position(), surfels, atol=1e-9)
-    embedding = sim._world.embedding  # kept or embedded anew, every surfel's weights sum to 1
-    np.testing.assert_allclose(np.bincount(embedding.source(), weights=embedding.weight), 1.0,
-                               atol=1e-12)
     after = np.array([_tensor(sim.stress[i]) for i in inner])
     assert np.abs(after - before).max() < 0.03 * scale + 1e-9
 

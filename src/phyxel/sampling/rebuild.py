@@ -20,7 +20,6 @@ from phyxel.mechanics.forces import ForceBuffers, node_stabilization
 from phyxel.mls.embedding import Embedding, build_embedding
 from phyxel.mls.neighborhood import build_neighborhood, node_weights
 from phyxel.mls.transparency import PairCuts, cut_pairs, normalise
-from phyxel.mls.weights import weight
 from phyxel.state import SHEET_FRACTURE
 
 __all__ = ["rebuild_derived", "matching_pairs", "splice_rows"]
@@ -111,72 +110,26 @@ def rebuild_derived(world, changed: np.ndarray, surfel_rows: np.ndarray | None =
     _rebuild_embedding(world, changed, surfel_rows, cracks)
 
 
-KEEP = 0.5
-"""A moved surfel keeps its nodes while their weights add up to this fraction of before."""
-
-
-def _keep_covered(world, rows: np.ndarray) -> np.ndarray:
-    """(len(rows),) bool: which of the moved surfels ``rows`` (a re-reference carried them and
-    their nodes to the current shape) keep their nodes: those whose weights recomputed from
-    the new distances, ω(|P − X_j|/h_j), still add up to KEEP of what they did (a node the
-    stretch carried out of reach drops out with weight 0; pairs a crack or a side test had
-    closed stay closed). Their weights are normalised anew; the others are embedded anew.
-    Re-embedding every surfel at each re-reference cost 1.1–1.7 s at the Fig. 10 preview's
-    33k surfels (on the shared machine).
-    Gap-filling nodes between a kept surfel's nodes do not join its embedding: the surfel
-    follows the first-order fields of the nodes it has, which still cover it."""
-    nodes, surfels, embedding = world.nodes, world.surfels, world.embedding
-    X, h = nodes.rest_position, nodes.support_radius
-    mine = np.zeros(surfels.count, bool)
-    mine[rows] = True
-    source = embedding.source()
-    pairs = np.flatnonzero(mine[source])
-    if len(pairs) == 0:
-        return np.zeros(len(rows), bool)
-    j = embedding.indices[pairs]
-    r = np.linalg.norm(surfels.rest_position[source[pairs]] - X[j], axis=1) / h[j]
-    raw = np.where(embedding.raw[pairs] > 0.0, weight(r), 0.0)
-    total = np.bincount(source[pairs], weights=raw, minlength=surfels.count)
-    before = np.bincount(source[pairs], weights=embedding.raw[pairs], minlength=surfels.count)
-    ok = (total[rows] > 0.0) & (total[rows] >= KEEP * before[rows])
-    good = np.zeros(surfels.count, bool)
-    good[rows[ok]] = True
-    keep = good[source[pairs]]
-    pairs, raw = pairs[keep], raw[keep]
-    embedding.raw[pairs] = raw
-    embedding.weight[pairs] = raw / total[source[pairs]]
-    return ok
-
-
 def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
                        cracks: CrackSet) -> None:
     """Re-embed the surfels that used a changed node, lie in a changed node's support, or are
-    listed in ``extra`` (moved surfels, which keep their nodes where those still cover them:
-    ``_keep_covered``); pairs to unchanged nodes keep their (crack-lowered) weights, new pairs
+    listed in ``extra``; pairs to unchanged nodes keep their (crack-lowered) weights, new pairs
     are cut by the cracks (a fracture surfel also sees only its own side of its face)."""
     nodes, surfels = world.nodes, world.surfels
     embedding = world.embedding
     if surfels.count == 0:
         return
     X, h = nodes.rest_position, nodes.support_radius
-    kept = np.zeros(surfels.count, bool)
-    if extra is not None and len(extra):
-        extra = np.asarray(extra, np.int64)
-        covered = _keep_covered(world, extra)
-        kept[extra[covered]] = True
-        extra = extra[~covered]
     moved = np.flatnonzero(changed)
     old_source = embedding.source()
     parts = [old_source[changed[embedding.indices]]]
-    pool = np.flatnonzero(~kept)  # kept surfels need no search
-    if len(moved) and len(pool):
+    if len(moved):
         near = cKDTree(X[moved]).sparse_distance_matrix(
-            cKDTree(surfels.rest_position[pool]), float(h[moved].max()), output_type="ndarray")
-        parts.append(pool[np.asarray(near["j"], np.int64)])
+            cKDTree(surfels.rest_position), float(h[moved].max()), output_type="ndarray")
+        parts.append(np.asarray(near["j"], np.int64))
     if extra is not None:
         parts.append(np.asarray(extra, np.int64))
     rows = np.unique(np.concatenate(parts))
-    rows = rows[~kept[rows]]
     if len(rows) == 0:
         return
     probe = visibility_points(surfels, rows)
