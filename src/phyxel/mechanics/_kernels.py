@@ -3,11 +3,14 @@
 Conventions (DESIGN.md): G_i = Σ_j (u_j − u_i) d_ijᵀ, F = I + G, Green strain
 E = ½(FᵀF − I), elastic strain E_e = E − E_p, St. Venant–Kirchhoff stress
 S = λ tr(E_e) I + 2μ E_e, node energy W_i = V_i (½ S:E_e + ½ k_v (det F − 1)²) plus the
-zero-energy-mode stabilisation ½ c_i Σ_j ω'_ij |r_ij|² with the non-affine residual
+zero-energy-mode stabilisation ½ c_i Σ_j w̃_ij |r_ij|² with the non-affine residual
 r_ij = u_j − u_i − G_i X_ij (Ganzenmüller 2015). Forces are the exact negative gradient:
 with P_i = F_i S_i + k_v (det F_i − 1) cof F_i the pair term
-∂W_i/∂u_j = V_i P_i d_ij + c_i ω'_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
+∂W_i/∂u_j = V_i P_i d_ij + c_i w̃_ij r_ij and ∂W_i/∂u_i = −Σ_j ∂W_i/∂u_j (the residual is
 orthogonal to the linear basis, so the stabilisation's dependence on G_i drops out).
+With Kelvin–Voigt damping (time τ) the residual's rate ṙ_ij = v_j − v_i − L_i X_ij is damped
+too, along the current pair direction e_ij (central, so free of torque): pair term
+c_i τ w̃_ij (ṙ_ij·e_ij) e_ij / |e_ij|² (zero for any affine motion, so for rigid motion).
 
 Voigt order for symmetric tensors: xx, yy, zz, yz, xz, xy (tensor components, no factor 2).
 Material parameter columns: see ``MATERIAL_COLUMNS``.
@@ -40,8 +43,9 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
     """Strain, plastic flow, stress, node energies and the pair force terms, one node per
     iteration (race free: every write is to row i or to pairs of row i).
 
-    d : (nnz, 3) shape derivatives; w : (nnz,) transparency weights ω'_ij;
-    A : (n, 3, 3) moment matrices Σ_j ω'_ij X_ij X_ijᵀ [m²];
+    d : (nnz, 3) shape derivatives; w : (nnz,) the MLS weights w̃_ij of A and d (the
+    transparency weights ω'_ij, volume-weighted: ``Neighborhood.mls_weight``);
+    A : (n, 3, 3) moment matrices Σ_j w̃_ij X_ij X_ijᵀ [m²];
     u, v : (n, 3) displacements [m], velocities [m/s];
     volume : (n,) V_i [m³]; stab_coef : (n,) c_i [N/m]; material : (n,) int32;
     params : (m, 8) material table; dt : time step [s] for plastic flow;
@@ -187,8 +191,8 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
         P21 = vi * (f20 * s5 + f21 * s1 + f22 * s3 + q * c21)
         P22 = vi * (f20 * s4 + f21 * s3 + f22 * s2 + q * c22)
 
-        # stabilisation: with X_ij = A_i d_ij / ω'_ij (d_ij = A_i⁻¹ X_ij ω'_ij) the pair term
-        # c ω' r_ij = c ω' (u_j − u_i) − c G A d_ij, and Σ ω'|r|² = Σ ω'|u_j − u_i|² − tr(GᵀG A)
+        # stabilisation: with X_ij = A_i d_ij / w̃_ij (d_ij = A_i⁻¹ X_ij w̃_ij) the pair term
+        # c w̃ r_ij = c w̃ (u_j − u_i) − c G A d_ij, and Σ w̃|r|² = Σ w̃|u_j − u_i|² − tr(GᵀG A)
         ci = stab_coef[i]
         if ci > 0.0:
             ga00 = g00 * A[i, 0, 0] + g01 * A[i, 1, 0] + g02 * A[i, 2, 0]
@@ -212,8 +216,12 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             P20 -= ci * ga20
             P21 -= ci * ga21
             P22 -= ci * ga22
-
-        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c ω'_ij (u_j − u_i)
+        # pair terms ∂W_i/∂u_j = (V P − c G A) d_ij + c w̃_ij (u_j − u_i), and the damping
+        # of the stabilised motion: the non-affine rate ṙ_ij = v_j − v_i − L_i X_ij along the
+        # current pair direction e (a central pair force: no torque), c τ w̃ (ṙ·e) e / |e|².
+        # A node its neighbours barely weigh (a small share) is held by its stabilisation
+        # alone, and its strain rate does not see its own jitter (Σ d small)
+        ct = ci * tau
         a0 = 0.0
         a1 = 0.0
         a2 = 0.0
@@ -226,6 +234,23 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
             q0 = P00 * d0 + P01 * d1 + P02 * d2 + cw * (u[j, 0] - u[i, 0])
             q1 = P10 * d0 + P11 * d1 + P12 * d2 + cw * (u[j, 1] - u[i, 1])
             q2 = P20 * d0 + P21 * d1 + P22 * d2 + cw * (u[j, 2] - u[i, 2])
+            if ct > 0.0 and w[k] > 0.0:
+                # X_ij = A_i d_ij / w̃_ij (d_ij = A_i⁻¹ X_ij w̃_ij)
+                x0 = (A[i, 0, 0] * d0 + A[i, 0, 1] * d1 + A[i, 0, 2] * d2) / w[k]
+                x1 = (A[i, 1, 0] * d0 + A[i, 1, 1] * d1 + A[i, 1, 2] * d2) / w[k]
+                x2 = (A[i, 2, 0] * d0 + A[i, 2, 1] * d1 + A[i, 2, 2] * d2) / w[k]
+                r0 = v[j, 0] - v[i, 0] - (h00 * x0 + h01 * x1 + h02 * x2)
+                r1 = v[j, 1] - v[i, 1] - (h10 * x0 + h11 * x1 + h12 * x2)
+                r2 = v[j, 2] - v[i, 2] - (h20 * x0 + h21 * x1 + h22 * x2)
+                e0 = x0 + u[j, 0] - u[i, 0]
+                e1 = x1 + u[j, 1] - u[i, 1]
+                e2 = x2 + u[j, 2] - u[i, 2]
+                ee = e0 * e0 + e1 * e1 + e2 * e2
+                if ee > 0.0:
+                    sd = ct * w[k] * (r0 * e0 + r1 * e1 + r2 * e2) / ee
+                    q0 += sd * e0
+                    q1 += sd * e1
+                    q2 += sd * e2
             out_pair[k, 0] = q0
             out_pair[k, 1] = q1
             out_pair[k, 2] = q2
