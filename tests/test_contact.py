@@ -267,7 +267,8 @@ def _patch_contact(self_distance: float, overlap: float):
     _kernels.pair_contacts(active, candidates, position, normal, plane_depth,
                            np.zeros(m, np.int32), rest, self_distance, np.zeros((m, 3)),
                            np.ones(m), np.full(m, spacing), reach, cells, offsets, entries,
-                           table, k, 0.0, 0.5, 1e-3, np.zeros(m), partner, force)
+                           table, k, 0.0, 0.5, 1e-3, np.zeros(m), np.zeros(m, np.int32),
+                           np.full(m, np.nan), partner, force, np.zeros(m))
     total = np.zeros((m, 3))
     _kernels.scatter_pairs(active, candidates, partner, force, total)
     return partner, force, total, k

@@ -297,25 +297,43 @@ def build_hash(position, active, cell, table_size, out_cells, out_offsets, out_e
         fill[bucket[q]] += 1
 
 
+REACH_FLOOR = 0.05
+"""A plane's depth counts as at least this fraction of the reach cap (a spacing) in
+:func:`_reach`, so that the reach is continuous in the direction: a plane at depth 0 (a node
+on its face, a crack through it) would otherwise switch the reach from 0 to the cap as the
+direction turns past the plane's tangent."""
+
+
 @njit(inline="always")
 def _reach(normal, depth, a, d0, d1, d2, cap):
     """How far candidate a's part reaches from it along the unit direction d: the distance
-    to the nearest of its planes facing d (depth / cosine), at most ``cap``."""
+    max(r_p, REACH_FLOOR cap) / (n_p·d) to the nearest of its planes facing d (n_p·d > 0), at
+    most ``cap``. It is continuous in d and in the planes: a plane turning away from d takes
+    the reach smoothly to the cap (an earlier cut-off at n_p·d = 0.2 jumped it from
+    r_p / 0.2 to the cap: in the wall shot a wall node on a crack read the ball as 0 and
+    then 3 cm deep on alternate steps, and the penalty spring fired it off at 30 m/s)."""
     reach = cap
+    floor = REACH_FLOOR * cap
     for p in range(PLANES):
         if depth[a, p] == np.inf:
             break
         facing = normal[a, p, 0] * d0 + normal[a, p, 1] * d1 + normal[a, p, 2] * d2
-        if facing > 0.2:
-            reach = min(reach, depth[a, p] / facing)
+        if facing > REACH_FLOOR:  # else max(r_p, floor) / facing ≥ cap
+            reach = min(reach, max(depth[a, p], floor) / facing)
     return reach
+
+
+APPROACH_SLACK = 2.0
+"""The effective gap of a contact may drop by at most this many |w| Δt per step (w the
+relative velocity of the pair): twice what the motion of the two nodes can do, so that
+rotating axes and the leap-frog's half-step velocities never hold back a real approach."""
 
 
 @njit_parallel
 def pair_contacts(active, candidates, position, normal, depth, label, rest_position,
                   self_distance, velocity, mass, spacing, reach, cells, offsets, entries,
-                  table_size, stiffness, damping, friction, dt, tolerance, out_partner,
-                  out_force):
+                  table_size, stiffness, damping, friction, dt, tolerance, origin, last_gap,
+                  out_partner, out_force, out_energy):
     """The penalty force of each active candidate node i on itself from the nearest
     candidate j of another part (−force on j); out_partner = −1 where there is no contact.
 
@@ -338,7 +356,20 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
     that depth would fire it off with energy it never had. The force acts on g − tolerance;
     NaN means "measure it now" (tolerance = min(g, 0), 0 without a partner), and it only
     ratchets towards 0 (tolerance = min(0, max(tolerance, g))), so once the pieces part,
-    they collide as any others. Bodies start with 0.
+    they collide as any others. Bodies start with 0. The birth tolerance is measured only
+    against a partner from the same former part (``origin`` (n,) int32, the part label
+    before the split; −1: a node without one, e.g. just added): the wall a chip broke off
+    is a new part too, but the ball pressing into it was there before, and forgiving it that
+    penetration let the ball sink in by centimetres.
+
+    The penalty spring may only be loaded by the nodes' motion: ``last_gap`` (n,) holds the
+    effective gap g − tolerance of each node's last contact search (NaN: none; written here).
+    In one step the relative motion changes the gap by at most |w| Δt, so where the
+    effective gap has dropped by more than APPROACH_SLACK |w| Δt since, the surface model
+    jumped (a partner switch, planes rebuilt at a crack, a normal turned by a large strain)
+    and the excess goes into the tolerance: a penalty force on such a jump would do work no
+    motion paid for (energy created). out_energy (m,) gets the spring's energy
+    ½ μ k (g − tolerance)² of each contact pair [J], 0 elsewhere.
 
     active : (k,) int64 rows of the candidate arrays to treat (and the hash holds);
     position, normal, depth, label : per candidate (m, 3), (m, PLANES, 3), (m, PLANES), (m,);
@@ -351,6 +382,7 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
         a = active[q]
         i = candidates[a]
         out_partner[a] = -1
+        out_energy[a] = 0.0
         best_d2 = reach * reach
         best = -1
         for dx in range(-1, 2):
@@ -380,6 +412,7 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
         if best < 0:
             if np.isnan(tolerance[i]):
                 tolerance[i] = 0.0
+            last_gap[i] = np.nan
             continue
         b = best
         j = candidates[b]
@@ -404,17 +437,23 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
                     gap = g
                     n0, n1, n2 = e0, e1, e2
         if np.isnan(tolerance[i]):
-            tolerance[i] = min(gap, 0.0)
+            sibling = origin[i] < 0 or origin[j] < 0 or origin[i] == origin[j]
+            tolerance[i] = min(gap, 0.0) if sibling else 0.0
         else:
             tolerance[i] = min(0.0, max(tolerance[i], gap))
-        gap -= tolerance[i]
-        if gap >= 0.0:
-            continue
-        mu = mass[i] * mass[j] / (mass[i] + mass[j])
         w0 = velocity[i, 0] - velocity[j, 0]
         w1 = velocity[i, 1] - velocity[j, 1]
         w2 = velocity[i, 2] - velocity[j, 2]
+        lowest = last_gap[i] - APPROACH_SLACK * dt * np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        if gap - tolerance[i] < lowest:  # (False for a NaN last gap)
+            tolerance[i] = gap - lowest
+        gap -= tolerance[i]
+        last_gap[i] = gap
+        if gap >= 0.0:
+            continue
+        mu = mass[i] * mass[j] / (mass[i] + mass[j])
         wn = w0 * n0 + w1 * n1 + w2 * n2
+        out_energy[a] = 0.5 * mu * stiffness * gap * gap
         fn = mu * (-stiffness * gap - damping * min(wn, 0.0))
         if fn <= 0.0:
             continue

@@ -45,6 +45,7 @@ class PairBuffers:
     partner: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     active: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @classmethod
     def allocate(cls, m: int) -> PairBuffers:
@@ -53,27 +54,31 @@ class PairBuffers:
         return cls(np.zeros((m, 3)), np.zeros((m, planes, 3)), np.zeros((m, planes)),
                    np.zeros((m, 3), np.int64),
                    np.zeros(table + 1, np.int64), np.zeros(m, np.int64), np.zeros(m, np.int64),
-                   np.zeros((m, 3)), np.zeros(m, bool))
+                   np.zeros((m, 3)), np.zeros(m, bool), np.zeros(m))
 
     @property
     def table_size(self) -> int:
         return len(self.offsets) - 1
 
 
-def fragment_forces(world, topology, buffers: PairBuffers, dt: float,
+def fragment_forces(world, topology, buffers: PairBuffers, last_gap: np.ndarray, dt: float,
                     out_force: np.ndarray) -> int:
     """Add the contact forces between parts to ``out_force`` (n, 3) [N]; returns the number
     of contact pairs. The nodes of new parts get their birth tolerance here (measured by the
-    pair search, 0 where they were not searched)."""
-    pairs = _pair_forces(world, topology, buffers, dt, out_force)
+    pair search, 0 where they were not searched); ``last_gap`` (n,) gets each searched
+    node's effective gap (NaN for the others, see ``_kernels.pair_contacts``)."""
+    buffers.energy[:] = 0.0
+    searched = np.zeros(len(last_gap), bool)
+    pairs = _pair_forces(world, topology, buffers, last_gap, searched, dt, out_force)
+    last_gap[~searched] = np.nan  # a node not searched now has no gap to compare with next
     if topology.unmeasured:  # nodes not searched this step are not born in contact
         np.nan_to_num(topology.tolerance, copy=False, nan=0.0)
         topology.unmeasured = False
     return pairs
 
 
-def _pair_forces(world, topology, buffers: PairBuffers, dt: float,
-                 out_force: np.ndarray) -> int:
+def _pair_forces(world, topology, buffers: PairBuffers, last_gap: np.ndarray,
+                 searched: np.ndarray, dt: float, out_force: np.ndarray) -> int:
     model = world.model
     if topology.part_count < 2 and not model.self_contact:
         return 0
@@ -97,6 +102,7 @@ def _pair_forces(world, topology, buffers: PairBuffers, dt: float,
         active = np.flatnonzero(buffers.active)
     _kernels.build_hash(buffers.position, active, reach, buffers.table_size, buffers.cells,
                         buffers.offsets, buffers.entries)
+    searched[cand[active]] = True
     self_distance = (SELF_CONTACT_REST_DISTANCE * float(nodes.support_radius.max())
                      if model.self_contact else 0.0)
     omega = CONTACT_OMEGA_DT / dt
@@ -105,5 +111,6 @@ def _pair_forces(world, topology, buffers: PairBuffers, dt: float,
                            nodes.velocity, nodes.mass, nodes.spacing, reach, buffers.cells,
                            buffers.offsets, buffers.entries, buffers.table_size, omega * omega,
                            2.0 * CONTACT_DAMPING_RATIO * omega, model.contact_friction, dt,
-                           topology.tolerance, buffers.partner, buffers.force)
+                           topology.tolerance, topology.origin, last_gap, buffers.partner,
+                           buffers.force, buffers.energy)
     return _kernels.scatter_pairs(active, cand, buffers.partner, buffers.force, out_force)

@@ -11,7 +11,7 @@ from phyxel.contact.fragments import PairBuffers, fragment_forces
 from phyxel.contact.obstacles import obstacle_forces
 from phyxel.contact.topology import Topology, current_topology
 
-__all__ = ["ContactState", "contact_stage"]
+__all__ = ["ContactState", "contact_energy", "contact_stage"]
 
 
 @dataclass
@@ -22,6 +22,18 @@ class ContactState:
     topology: Topology | None = None
     buffers: PairBuffers = field(default_factory=PairBuffers)
     pair_count: int = 0
+    last_gap: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n,) effective gap of each node at the last contact search [m] (NaN: not searched);
+    kept across changes of the parts, whose rebuilt surfaces are what it guards against."""
+
+    def gaps(self, count: int) -> np.ndarray:
+        """``last_gap`` grown to ``count`` nodes (added nodes: NaN)."""
+        if len(self.last_gap) != count:
+            grown = np.full(count, np.nan)
+            m = min(count, len(self.last_gap))
+            grown[:m] = self.last_gap[:m]
+            self.last_gap = grown
+        return self.last_gap
 
     def allocate(self, candidates: int) -> None:
         if len(self.buffers.depth) != candidates:
@@ -37,5 +49,16 @@ def contact_stage(world) -> None:
     model = world.model
     obstacle_forces(world.nodes, model.obstacles, model.time_step, out_force, world.time)
     topology = current_topology(world)
-    world.contact.pair_count = fragment_forces(world, topology, world.contact.buffers,
-                                               model.time_step, out_force)
+    state = world.contact
+    state.pair_count = fragment_forces(world, topology, state.buffers,
+                                       state.gaps(world.nodes.count), model.time_step,
+                                       out_force)
+
+
+def contact_energy(world) -> float:
+    """Energy [J] stored in the penalty springs between parts at the last contact stage,
+    Σ ½ μ k (g − tolerance)² over the contact pairs (``_kernels.pair_contacts``). The
+    obstacles' springs are not counted."""
+    if world.contact is None:
+        return 0.0
+    return float(world.contact.buffers.energy.sum())

@@ -55,6 +55,8 @@ class Topology:
     tolerance : (n,) float64 penetration [m] each node's part was born with (see
     ``_kernels.pair_contacts``): 0 for the bodies, NaN (measured at the next contact
     search) for the nodes of parts a crack or resampling has just made
+    origin : (n,) int32 each node's part before the last change of the parts (−1: none,
+    e.g. a node just added): the birth tolerance is only measured between former siblings
     """
 
     key: tuple
@@ -70,6 +72,7 @@ class Topology:
     motion: np.ndarray | None = None
     cut_mask: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     tolerance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     unmeasured: bool = False
 
     @property
@@ -162,6 +165,15 @@ def _born_tolerance(old: Topology | None, labels: np.ndarray, parts: int) -> np.
     return tolerance
 
 
+def _origin(old: Topology | None, n: int) -> np.ndarray:
+    """(n,) int32 the part of each node before this change of the parts (−1: none)."""
+    origin = np.full(n, -1, np.int32)
+    if old is not None:
+        m = min(len(old.labels), n)
+        origin[:m] = old.labels[:m]
+    return origin
+
+
 def _build(world, key: tuple, cut: int, state, old: Topology | None = None) -> Topology:
     nodes = world.nodes
     parts, labels = component_labels(world.neighborhood, nodes.count)
@@ -173,6 +185,7 @@ def _build(world, key: tuple, cut: int, state, old: Topology | None = None) -> T
         top.depth, top.rest_normal = _surface_planes(world)
         _set_candidates(top, nodes)
     top.tolerance = _born_tolerance(old, labels, parts)
+    top.origin = _origin(old, nodes.count)
     top.unmeasured = bool(np.isnan(top.tolerance).any())
     top.motion = nodes.constraint
     if settings.rigid_fragment_nodes > 0:
