@@ -324,9 +324,9 @@ def _reach(normal, depth, a, d0, d1, d2, cap):
 
 
 APPROACH_SLACK = 2.0
-"""The effective gap of a contact may drop by at most this many |w| Δt per step (w the
-relative velocity of the pair): twice what the motion of the two nodes can do, so that
-rotating axes and the leap-frog's half-step velocities never hold back a real approach."""
+"""The effective gap of a contact may drop by at most this many max(−w·n, 0) Δt per step
+(w the relative velocity of the pair, n its axis): twice what the approach of the two nodes
+does, so that the leap-frog's half-step velocities never hold back a real approach."""
 
 
 @njit_parallel
@@ -364,12 +364,16 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
 
     The penalty spring may only be loaded by the nodes' motion: ``last_gap`` (n,) holds the
     effective gap g − tolerance of each node's last contact search (NaN: none; written here).
-    In one step the relative motion changes the gap by at most |w| Δt, so where the
-    effective gap has dropped by more than APPROACH_SLACK |w| Δt since, the surface model
-    jumped (a partner switch, planes rebuilt at a crack, a normal turned by a large strain)
-    and the excess goes into the tolerance: a penalty force on such a jump would do work no
-    motion paid for (energy created). out_energy (m,) gets the spring's energy
-    ½ μ k (g − tolerance)² of each contact pair [J], 0 elsewhere.
+    The gap is a maximum over axes, so the motion changes it at the rate w·n of the axis n
+    it is measured along; where the effective gap has dropped by more than
+    APPROACH_SLACK max(−w·n, 0) Δt since, the surface model moved without the nodes (a
+    partner switch, planes rebuilt at a crack, normals turned by the strain of a node with
+    few visible neighbours) and the excess goes into the tolerance: a penalty force on such
+    a drop does work no motion paid for (energy created). Bounding by the approach speed
+    and not by |w| matters: in the wall shot a pair separating at 10 m/s along its axis
+    still read a gap falling by 0.3–3 mm a step (a loose node's normals turning as the
+    force drove it), and the penalty pumped 17 J into it in eight steps. out_energy (m,)
+    gets the spring's energy ½ μ k (g − tolerance)² of each contact pair [J], 0 elsewhere.
 
     active : (k,) int64 rows of the candidate arrays to treat (and the hash holds);
     position, normal, depth, label : per candidate (m, 3), (m, PLANES, 3), (m, PLANES), (m,);
@@ -444,7 +448,8 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
         w0 = velocity[i, 0] - velocity[j, 0]
         w1 = velocity[i, 1] - velocity[j, 1]
         w2 = velocity[i, 2] - velocity[j, 2]
-        lowest = last_gap[i] - APPROACH_SLACK * dt * np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        wn = w0 * n0 + w1 * n1 + w2 * n2
+        lowest = last_gap[i] - APPROACH_SLACK * dt * max(-wn, 0.0)
         if gap - tolerance[i] < lowest:  # (False for a NaN last gap)
             tolerance[i] = gap - lowest
         gap -= tolerance[i]
@@ -452,7 +457,6 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
         if gap >= 0.0:
             continue
         mu = mass[i] * mass[j] / (mass[i] + mass[j])
-        wn = w0 * n0 + w1 * n1 + w2 * n2
         out_energy[a] = 0.5 * mu * stiffness * gap * gap
         fn = mu * (-stiffness * gap - damping * min(wn, 0.0))
         if fn <= 0.0:
