@@ -237,10 +237,12 @@ stop_time = 0.4
         assert abs(geometry[0, 1] - y) < 1e-12 and velocity[0, 1] == vy
 
 
-def _patch_contact(self_distance: float, overlap: float):
+def _patch_contact(self_distance: float, overlap: float, last_gap: float = -np.inf,
+                   velocity: float = 0.0):
     """Two 4 × 4 patches of contact nodes of one part, far apart at rest, one put
     ``overlap`` [m] into the other in world space (planes: the lower patch's top face, the
-    upper one's bottom face, each at depth 0.005 below its nodes)."""
+    upper one's bottom face, each at depth 0.005 below its nodes). ``last_gap``: every
+    node's effective gap at the last search; ``velocity``: the upper patch's along −y."""
     from phyxel.contact import _kernels
 
     spacing, depth = 0.01, 0.005
@@ -263,12 +265,14 @@ def _patch_contact(self_distance: float, overlap: float):
     entries = np.zeros(m, np.int64)
     _kernels.build_hash(position, active, reach, table, cells, offsets, entries)
     partner, force = np.zeros(m, np.int64), np.zeros((m, 3))
+    v = np.zeros((m, 3))
+    v[16:, 1] = -velocity
     k = 1e4
     _kernels.pair_contacts(active, candidates, position, normal, plane_depth,
-                           np.zeros(m, np.int32), rest, self_distance, np.zeros((m, 3)),
+                           np.zeros(m, np.int32), rest, self_distance, v,
                            np.ones(m), np.full(m, spacing), reach, cells, offsets, entries,
                            table, k, 0.0, 0.5, 1e-3, np.zeros(m), np.zeros(m, np.int32),
-                           np.full(m, np.nan), partner, force, np.zeros(m))
+                           np.full(m, last_gap), partner, force, np.zeros(m))
     total = np.zeros((m, 3))
     _kernels.scatter_pairs(active, candidates, partner, force, total)
     return partner, force, total, k
@@ -288,6 +292,27 @@ def test_self_contact_pushes_far_apart_parts_of_one_piece_apart():
     assert (partner < 0).all()
     partner, _, _, _ = _patch_contact(self_distance=2.0, overlap=0.002)  # near at rest
     assert (partner < 0).all()
+
+
+def test_penalty_springs_are_loaded_only_by_the_approach():
+    """The effective gap may fall per step by at most 2 max(−w·n, 0) Δt: a deeper reading
+    is the surface model moving, not the nodes, and a penalty force on it would create
+    energy (the wall shot's exploding nodes). The helper's Δt = 1 ms, overlap 2 mm, μ = 0.5."""
+    overlap = 0.002
+    # the bodies as placed (−inf: no bound) get the full force μ k (overlap)
+    _, force, _, k = _patch_contact(self_distance=0.5, overlap=overlap)
+    np.testing.assert_allclose(force[:16, 1], -0.5 * k * overlap, rtol=1e-9)
+    # a first reading after t = 0 (NaN: not searched last step) is measured from 0: no force
+    partner, _, _, _ = _patch_contact(self_distance=0.5, overlap=overlap, last_gap=np.nan)
+    assert (partner < 0).all()
+    # last gap −1 mm, at rest: the spring keeps that 1 mm and no more
+    _, force, _, _ = _patch_contact(self_distance=0.5, overlap=overlap, last_gap=-0.001)
+    np.testing.assert_allclose(force[:16, 1], -0.5 * k * 0.001, rtol=1e-9)
+    # approaching at 0.5 m/s: the gap may fall by 2 × 0.5 × Δt = 1 mm, the full 2 mm counts
+    # (damping off in the helper's kernel call, so the force is the spring's)
+    _, force, _, _ = _patch_contact(self_distance=0.5, overlap=overlap, last_gap=-0.001,
+                                    velocity=0.5)
+    np.testing.assert_allclose(force[:16, 1], -0.5 * k * overlap, rtol=1e-9)
 
 
 def test_single_node_rigid_fragment_flies_on_a_parabola():

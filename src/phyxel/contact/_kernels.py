@@ -363,7 +363,9 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
     penetration let the ball sink in by centimetres.
 
     The penalty spring may only be loaded by the nodes' motion: ``last_gap`` (n,) holds the
-    effective gap g − tolerance of each node's last contact search (NaN: none; written here).
+    effective gap g − tolerance of each node's last contact search (written here; NaN: the
+    node was not searched, its first reading is measured from 0; −inf: no bound, the bodies
+    as placed at the first step).
     The gap is a maximum over axes, so the motion changes it at the rate w·n of the axis n
     it is measured along; where the effective gap has dropped by more than
     APPROACH_SLACK max(−w·n, 0) Δt since, the surface model moved without the nodes (a
@@ -449,8 +451,12 @@ def pair_contacts(active, candidates, position, normal, depth, label, rest_posit
         w1 = velocity[i, 1] - velocity[j, 1]
         w2 = velocity[i, 2] - velocity[j, 2]
         wn = w0 * n0 + w1 * n1 + w2 * n2
-        lowest = last_gap[i] - APPROACH_SLACK * dt * max(-wn, 0.0)
-        if gap - tolerance[i] < lowest:  # (False for a NaN last gap)
+        # a node not searched at the last step (NaN) cannot have moved from beyond the
+        # search reach into its partner in one step: a negative first reading is a change
+        # of the model (a fresh surface, a new candidate) and is measured from 0
+        previous = 0.0 if np.isnan(last_gap[i]) else last_gap[i]
+        lowest = previous - APPROACH_SLACK * dt * max(-wn, 0.0)
+        if gap - tolerance[i] < lowest:  # (never for a last gap of −inf: the first step)
             tolerance[i] = gap - lowest
         gap -= tolerance[i]
         last_gap[i] = gap

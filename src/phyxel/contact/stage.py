@@ -22,12 +22,15 @@ class ContactState:
     topology: Topology | None = None
     buffers: PairBuffers = field(default_factory=PairBuffers)
     pair_count: int = 0
-    last_gap: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """(n,) effective gap of each node at the last contact search [m] (NaN: not searched);
-    kept across changes of the parts, whose rebuilt surfaces are what it guards against."""
+    last_gap: np.ndarray | None = None
+    """(n,) effective gap of each node at the last contact search [m] (NaN: not searched;
+    −inf before the first search: the bodies as placed get the full force); kept across
+    changes of the parts, whose rebuilt surfaces are what it guards against."""
 
     def gaps(self, count: int) -> np.ndarray:
         """``last_gap`` grown to ``count`` nodes (added nodes: NaN)."""
+        if self.last_gap is None:
+            self.last_gap = np.full(count, -np.inf)
         if len(self.last_gap) != count:
             grown = np.full(count, np.nan)
             m = min(count, len(self.last_gap))
