@@ -65,8 +65,9 @@ class Material(_Strict):
     ] = Field(
         math.inf,
         allow_inf_nan=True,
-        description="Norm of the Green strain at which a body of this material takes its "
-        "current shape as its new rest shape (highly plastic materials, Pauly et al. 2005, §5), "
+        description="Norm of the plastic strain flowed since a body's last re-reference at "
+        "which a body of this material takes its current shape as its new rest shape (highly "
+        "plastic materials, Pauly et al. 2005, §5; at most once in a quarter frame), "
         '> 0; inf (or "inf") = never. A body with cracks no longer re-references.',
     )
     ductile_strain: Annotated[
