@@ -71,7 +71,9 @@ def test_rigid_ball_impact_on_a_brittle_block_creates_no_energy():
     worst, fastest, pairs = e0, 0.0, 0
     for _ in range(int(0.03 / sim.time_step)):
         sim.step()
-        worst = max(worst, sim.energy()["total"] + contact_energy(world))
+        energy = sim.energy()
+        assert energy["contact"] == contact_energy(world)  # the springs are in the total
+        worst = max(worst, energy["total"])
         fastest = max(fastest, float(np.linalg.norm(sim.nodes.velocity[wall], axis=1).max()))
         pairs = max(pairs, world.contact.pair_count)
     assert pairs > 0  # the ball struck

@@ -163,8 +163,9 @@ def _cmd_run(args) -> int:
          f"{sim.nodes.count * sim.step_count / max(sum(walls), 1e-9):,.0f}"),
         ("fragments", str(int(sim.fragments().max() + 1))),
         *([("video", str(video))] if video else []),
-        ("energy (kin / elastic / grav)",
-         f"{energy['kinetic']:.4g} / {energy['elastic']:.4g} / {energy['gravity']:.4g} J"),
+        ("energy (kin / elastic / contact / grav)",
+         f"{energy['kinetic']:.4g} / {energy['elastic']:.4g} / {energy['contact']:.4g} / "
+         f"{energy['gravity']:.4g} J"),
     ]:
         summary.add_row(key, value)
     Console().print(summary)

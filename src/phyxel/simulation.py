@@ -22,7 +22,7 @@ import numpy as np
 
 from phyxel.builder import World, build_world
 from phyxel.contact.rigid import node_motion, rigid_kick, rigid_kick_drift
-from phyxel.contact.stage import contact_stage
+from phyxel.contact.stage import contact_energy, contact_stage
 from phyxel.contact.topology import force_topology, fragment_labels
 from phyxel.fracture.stage import add_notch, can_fracture, fracture_stage
 from phyxel.fracture.surface import CrackSet, CrackSurface
@@ -306,8 +306,9 @@ class Simulation:
 
     # --- diagnostics ----------------------------------------------------------------------
     def energy(self) -> dict[str, float]:
-        """Kinetic, elastic (incl. volume and stabilisation) and gravitational energy [J] of
-        the current state. Rigid fragments (§6) store no elastic energy: they keep their
+        """Kinetic, elastic (incl. volume and stabilisation), contact (the penalty springs
+        between parts at the last contact stage; not the obstacles') and gravitational energy
+        [J] of the current state. Rigid fragments (§6) store no elastic energy: they keep their
         shape and feel no elastic forces (the few nodes of a chip do not define a strain;
         what such a piece held when it turned rigid is dropped)."""
         w = self._world
@@ -322,8 +323,9 @@ class Simulation:
         deforming = np.ones(nodes.count, bool)
         deforming[force_topology(w).rigid_members] = False
         elastic = float(w.scratch.energy[deforming].sum())
-        return {"kinetic": kinetic, "elastic": elastic, "gravity": gravity,
-                "total": kinetic + elastic + gravity}
+        contact = contact_energy(w)
+        return {"kinetic": kinetic, "elastic": elastic, "contact": contact, "gravity": gravity,
+                "total": kinetic + elastic + contact + gravity}
 
     def fragments(self) -> np.ndarray:
         """(n,) int label per node: connected components of the node graph over ω' > 0."""
