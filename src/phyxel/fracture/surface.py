@@ -125,12 +125,7 @@ class CrackSet:
         of two in metres, so queries of similar reach share one grid)."""
         cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
         if cell not in self._grids:
-            t = len(self.triangles)
-            size = 1 << max(4, int(np.ceil(np.log2(2 * t))))
-            cells, start, order = np.zeros((t, 3), np.int64), np.zeros(size + 1, np.int64), \
-                np.zeros(t, np.int64)
-            _kernels.hash_grid(self.centres, cell, size, cells, start, order)
-            self._grids[cell] = (cell, cells, start, order)
+            self._grids[cell] = (cell, *_hash_grid(self.centres, cell))
         return self._grids[cell]
 
     def candidates(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -142,25 +137,19 @@ class CrackSet:
         if len(self.triangles) == 0 or m == 0:
             return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
         reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
-        offsets = np.zeros(m + 1, np.int64)
         if len(self.triangles) <= BLOCK_SCAN:  # few triangles (one step's): scan blocks
             centre, spread = self._blocks()
-            _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK, centre,
-                                      spread, False, offsets, np.zeros(0, np.int64))
+
+            def query(fill, offsets, out):
+                _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK,
+                                          centre, spread, fill, offsets, out)
         else:
             cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
-            _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
-                                     start, order, False, offsets, np.zeros(0, np.int64))
-        counts = offsets[1:].copy()
-        np.cumsum(counts, out=offsets[1:])
-        out = np.zeros(int(offsets[-1]), np.int64)
-        if len(self.triangles) <= BLOCK_SCAN:
-            _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK, centre,
-                                      spread, True, offsets, out)
-        else:
-            _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
-                                     start, order, True, offsets, out)
-        return offsets, out, counts > 0
+
+            def query(fill, offsets, out):
+                _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
+                                         start, order, fill, offsets, out)
+        return _two_pass(m, query)
 
     def groups(self) -> TriangleGroups:
         """The triangles of each crack in Z-order of their centres (so that runs are compact
@@ -199,21 +188,13 @@ class CrackSet:
         span = 0.5 * (float(reach.max()) + float(radii.max()))
         cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
         if cell not in self._group_grids:
-            size = 1 << max(4, int(np.ceil(np.log2(2 * len(groups)))))
-            cells, start, order = np.zeros((len(groups), 3), np.int64), \
-                np.zeros(size + 1, np.int64), np.zeros(len(groups), np.int64)
-            _kernels.hash_grid(centres, cell, size, cells, start, order)
-            self._group_grids[cell] = (cells, start, order)
+            self._group_grids[cell] = _hash_grid(centres, cell)
         cells, start, order = self._group_grids[cell]
-        offsets = np.zeros(m + 1, np.int64)
-        _kernels.grid_candidates(points, reach, centres, radii, cells, cell, start, order,
-                                 False, offsets, np.zeros(0, np.int64))
-        counts = offsets[1:].copy()
-        np.cumsum(counts, out=offsets[1:])
-        out = np.zeros(int(offsets[-1]), np.int64)
-        _kernels.grid_candidates(points, reach, centres, radii, cells, cell, start, order,
-                                 True, offsets, out)
-        return offsets, out, counts > 0
+
+        def query(fill, offsets, out):
+            _kernels.grid_candidates(points, reach, centres, radii, cells, cell, start, order,
+                                     fill, offsets, out)
+        return _two_pass(m, query)
 
     def segment_grid(self, cell: float) -> tuple:
         """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
@@ -237,6 +218,28 @@ class CrackSet:
             _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
             self._block_spheres = (centre, spread)
         return self._block_spheres
+
+
+def _hash_grid(centres: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cells, start, order) of ``_kernels.hash_grid`` over sphere centres (t, 3)."""
+    t = len(centres)
+    size = 1 << max(4, int(np.ceil(np.log2(2 * t))))
+    cells, start, order = np.zeros((t, 3), np.int64), np.zeros(size + 1, np.int64), \
+        np.zeros(t, np.int64)
+    _kernels.hash_grid(centres, cell, size, cells, start, order)
+    return cells, start, order
+
+
+def _two_pass(m: int, query) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The CSR of a counting-then-filling candidate kernel, ``query(fill, offsets, out)``
+    over m points: (offsets, indices, the mask of points with any)."""
+    offsets = np.zeros(m + 1, np.int64)
+    query(False, offsets, np.zeros(0, np.int64))
+    counts = offsets[1:].copy()
+    np.cumsum(counts, out=offsets[1:])
+    out = np.zeros(int(offsets[-1]), np.int64)
+    query(True, offsets, out)
+    return offsets, out, counts > 0
 
 
 def _spread_bits(v: np.ndarray) -> np.ndarray:
