@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phyxel.contact import _kernels
+from phyxel.contact import _grid_kernels as _kernels
 
 __all__ = ["SurfelGrid", "surfels_near"]
 
