@@ -144,7 +144,8 @@ class CrackSet:
                 _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK,
                                           centre, spread, fill, offsets, out)
         else:
-            cell, cells, start, order = self._grid(float(reach.max()) + self.reach)
+            # cells of half the search span or more: a query scans 3–5 cells a side
+            cell, cells, start, order = self._grid(0.5 * (float(reach.max()) + self.reach))
 
             def query(fill, offsets, out):
                 _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
