@@ -199,7 +199,7 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
         # this step's triangles against the pairs of the surfels near one only (a sub-CSR),
         # each surfel searching only as far as its longest pair still uncut
         probe = np.ascontiguousarray(visible_from(rows), float).reshape(-1, 3)
-        rows, probe, sub_offsets, pair = _sub_csr(offsets, rows, probe)
+        sub_offsets, pair = _sub_csr(offsets, rows)
         local = np.repeat(np.arange(len(rows)), np.diff(sub_offsets))
         length = np.where(raw[pair] > 0.0, np.linalg.norm(
             rest_position[indices[pair]] - probe[local], axis=1), 0.0)
@@ -214,7 +214,8 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
                                   cand_counts) + np.arange(cand_counts.sum())]
             cand_offsets = np.zeros(len(keep) + 1, np.int64)
             np.cumsum(cand_counts, out=cand_offsets[1:])
-            rows, probe, sub_offsets, pair = _sub_csr(offsets, rows[keep], probe[keep])
+            rows, probe = rows[keep], probe[keep]
+            sub_offsets, pair = _sub_csr(offsets, rows)
             counts = np.diff(sub_offsets)
             sub_indices = indices[pair]
             sub_raw = raw[pair]
@@ -236,14 +237,14 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
     return touched
 
 
-def _sub_csr(offsets: np.ndarray, rows: np.ndarray, probe: np.ndarray):
-    """The rows ``rows`` of a CSR as a CSR of their own: (rows, probe, sub_offsets, pair),
-    pair (nnz,) the positions of their entries in the full CSR."""
+def _sub_csr(offsets: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows ``rows`` of a CSR as a CSR of their own: (sub_offsets, pair), pair (nnz,)
+    the positions of their entries in the full CSR."""
     counts = offsets[rows + 1] - offsets[rows]
     sub_offsets = np.zeros(len(rows) + 1, np.int64)
     np.cumsum(counts, out=sub_offsets[1:])
     pair = np.repeat(offsets[rows] - sub_offsets[:-1], counts) + np.arange(sub_offsets[-1])
-    return rows, probe, sub_offsets, pair
+    return sub_offsets, pair
 
 
 def normalise(embedding: Embedding, rows: np.ndarray) -> None:
