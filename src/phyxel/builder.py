@@ -71,7 +71,8 @@ class World:
     boundary_surfels: int = 0
     fracture_rng: np.random.Generator = field(default_factory=np.random.default_rng)
     fracture_events: FractureEvents = field(default_factory=FractureEvents)
-    crack_set: tuple | None = None
+    crack_set: object = None
+    """``fracture.crack_index.CrackIndex`` of every crack (``fracture.stage.all_cracks``)."""
     pair_cuts: PairCuts | None = None
     surfel_cuts: PairCuts | None = None
     contact: object = None

@@ -453,3 +453,20 @@ def group_bounds(triangles, start, out_plane, out_slab, out_box, out_sphere):
                     out_slab[g, 3] = min(out_slab[g, 3], d)
                     out_slab[g, 4] = max(out_slab[g, 4], d)
         out_sphere[g, 3] = np.sqrt(radius2)
+
+
+@njit
+def merge_candidates(offsets_a, a, offsets_b, b, shift, out_offsets, out):
+    """Row by row, the CSR a followed by the CSR b shifted by ``shift`` (b's indices come
+    after a's, so increasing rows stay increasing): out_offsets (m+1,), out (len a + len b,)."""
+    m = offsets_a.shape[0] - 1
+    k = 0
+    out_offsets[0] = 0
+    for p in range(m):
+        for q in range(offsets_a[p], offsets_a[p + 1]):
+            out[k] = a[q]
+            k += 1
+        for q in range(offsets_b[p], offsets_b[p + 1]):
+            out[k] = b[q] + shift
+            k += 1
+        out_offsets[p + 1] = k

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from phyxel.fracture import _kernels
+from phyxel.fracture.crack_index import CrackIndex
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.queries import crack_crossings, project_to_boundary, project_to_crack
 from phyxel.fracture.surface import CrackSet
@@ -129,8 +130,8 @@ def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.nd
     return olds
 
 
-def classify(fronts: list[CrackFront], olds: list[np.ndarray], geometry_of, cracks: CrackSet,
-             snap: np.ndarray, gradient_step: float) -> list[Move]:
+def classify(fronts: list[CrackFront], olds: list[np.ndarray], geometry_of,
+             cracks: CrackSet | CrackIndex, snap: np.ndarray, gradient_step: float) -> list[Move]:
     """Classify the moved nodes of all fronts at once (see the module docstring).
 
     geometry_of(front) gives the body geometry of the front's crack; snap : (f,) snapping

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel.fracture import _kernels
+from phyxel.fracture.crack_index import CrackIndex
 from phyxel.fracture.surface import CrackSet
 
 __all__ = ["boundary_gradient", "project_to_boundary", "crack_crossings", "project_to_crack"]
@@ -47,7 +48,7 @@ def project_to_boundary(geometry, points: np.ndarray, step: float,
     return x
 
 
-def crack_crossings(cracks: CrackSet, start: np.ndarray, end: np.ndarray,
+def crack_crossings(cracks: CrackSet | CrackIndex, start: np.ndarray, end: np.ndarray,
                     own_crack: np.ndarray):
     """First crossing of each rest segment start→end with a crack other than its own.
 
@@ -64,7 +65,7 @@ def crack_crossings(cracks: CrackSet, start: np.ndarray, end: np.ndarray,
     return t, hit, point
 
 
-def project_to_crack(cracks: CrackSet, points: np.ndarray, crack: np.ndarray,
+def project_to_crack(cracks: CrackSet | CrackIndex, points: np.ndarray, crack: np.ndarray,
                      radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Closest points (m, 3) on crack[s]'s triangles within ``radius`` [m] of points[s], and
     their distance (inf, the point unchanged, where that crack has no triangle in reach)."""

@@ -22,6 +22,7 @@ from phyxel.fracture.control import (
     front_thresholds,
     register_crack,
 )
+from phyxel.fracture.crack_index import CrackIndex
 from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.propagation import classify, propagate_all
@@ -100,13 +101,11 @@ def _radius(world, front: CrackFront) -> float:
     return float(world.model.crack_spacing[_body_of(world, front)])
 
 
-def all_cracks(world) -> CrackSet:
-    """Every crack's triangles in one search structure, rebuilt only when they changed."""
-    count = sum(len(s.triangles) for s in world.crack_surfaces)
-    key = (len(world.crack_surfaces), count)
-    if world.crack_set is None or world.crack_set[0] != key:
-        world.crack_set = (key, CrackSet(world.crack_surfaces))
-    return world.crack_set[1]
+def all_cracks(world) -> CrackIndex:
+    """Every crack's triangles in one search structure, kept up to date as they grow."""
+    if world.crack_set is None:
+        world.crack_set = CrackIndex()
+    return world.crack_set.sync(world.crack_surfaces)
 
 
 def _advance_fronts(world, dt: float, work: _StepWork) -> None:
@@ -126,6 +125,8 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         smoothing.append(float(spacing[rows].mean()))
     olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
     kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
+    # an arrested front was resampled when it last changed, and resampling is idempotent
+    settled = {id(f): f.nodes for f in kept}
     moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
     if not moving:
         return
@@ -160,7 +161,8 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     world.fracture_events.merges += merges
     for crack, triangles in joints:
         _add_triangles(world, crack, triangles, work)
-    world.fronts = [_resampled(world, f, work) for f in kept]
+    world.fronts = [f if settled.get(id(f)) is f.nodes else _resampled(world, f, work)
+                    for f in kept]
     if work.points:
         for f in world.fronts:
             work.points.append(f.nodes)
@@ -239,8 +241,11 @@ def _join(world, keep: int, drop: int) -> None:
 
 
 def _set_fronts(world) -> None:
+    fronts: dict[int, list[CrackFront]] = {}
+    for f in world.fronts:
+        fronts.setdefault(f.crack, []).append(f)
     for crack, surface in enumerate(world.crack_surfaces):
-        surface.set_fronts([f for f in world.fronts if f.crack == crack])
+        surface.set_fronts(fronts.get(crack, []))
 
 
 # --- initiation ---------------------------------------------------------------------------
@@ -262,7 +267,7 @@ def _initiate(world, work: _StepWork) -> None:
     _set_fronts(world)
 
 
-def _start_crack(world, site: Site, cracks: CrackSet, work: _StepWork,
+def _start_crack(world, site: Site, cracks: CrackIndex, work: _StepWork,
                  radius: float | None = None) -> None:
     """A new crack at ``site``: its two sheets, its surface (the triangles from the centre
     to its circle of crack nodes) and its front, split where it sticks out of the body."""
@@ -351,5 +356,8 @@ def _adapt(world, work: _StepWork) -> None:
                      swept, tested, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
     world.pending_cuts.add(work.triangles, work.cracks)
-    emit_surfels(world, world.fronts, [_radius(world, f) for f in world.fronts],
-                 [world.crack_surfaces[f.crack].normal for f in world.fronts])
+    radii = [_radius(world, f) for f in world.fronts]
+    emitting = [(f, r) for f, r in zip(world.fronts, radii, strict=True)
+                if f.count and f.travel.max() >= r]
+    emit_surfels(world, [f for f, _ in emitting], [r for _, r in emitting],
+                 [world.crack_surfaces[f.crack].normal for f, _ in emitting])

@@ -1,0 +1,66 @@
+"""The kept index of every crack's triangles (``fracture.crack_index``) answers candidate
+searches as a ``CrackSet`` built afresh from the surfaces does, as the cracks grow by
+appends, across its rebuilds, and after a merge moves one crack's triangles to another."""
+
+import numpy as np
+import pytest
+
+from phyxel.fracture import crack_index
+from phyxel.fracture.crack_index import CrackIndex
+from phyxel.fracture.surface import CrackSet, CrackSurface
+
+
+def _keyed(triangles, crack, offsets, indices, row):
+    """The candidates of one row as a sorted list of (crack, triangle coordinates)."""
+    rows = indices[offsets[row]:offsets[row + 1]]
+    return sorted((int(crack[k]), tuple(np.round(triangles[k].ravel(), 12))) for k in rows)
+
+
+def _check(index: CrackIndex, surfaces, rng):
+    reference = CrackSet(surfaces)
+    assert len(index) == len(reference)
+    points = rng.uniform(-0.1, 1.1, (40, 3))
+    radius = rng.uniform(0.01, 0.2, 40)
+    offsets, indices, has = index.candidates(points, radius)
+    ref_offsets, ref_indices, ref_has = reference.candidates(points, radius)
+    np.testing.assert_array_equal(has, ref_has)
+    for row in range(len(points)):
+        rows = indices[offsets[row]:offsets[row + 1]]
+        assert np.all(np.diff(rows) > 0)  # increasing, as the kernels expect
+        assert _keyed(index.triangles, index.crack, offsets, indices, row) == \
+            _keyed(reference.triangles, reference.crack, ref_offsets, ref_indices, row)
+
+
+def _patch(rng, count):
+    """count small triangles about a random centre."""
+    centre = rng.uniform(0.0, 1.0, 3)
+    return centre + rng.normal(0.0, 0.02, (count, 3, 3))
+
+
+@pytest.mark.parametrize("block_scan", [64, 2048])
+def test_index_matches_a_fresh_crack_set_through_growth_rebuilds_and_merges(monkeypatch,
+                                                                           block_scan):
+    monkeypatch.setattr(crack_index, "BLOCK_SCAN", block_scan)
+    rng = np.random.default_rng(3)
+    surfaces = [CrackSurface(np.zeros((0, 3, 3))) for _ in range(3)]
+    index = CrackIndex()
+    for update in range(30):
+        if update % 7 == 3:  # a new crack
+            surfaces.append(CrackSurface(np.zeros((0, 3, 3))))
+        for s in rng.choice(len(surfaces), size=2, replace=False):
+            surfaces[s].triangles = np.concatenate([surfaces[s].triangles,
+                                                    _patch(rng, int(rng.integers(1, 40)))])
+        if update == 17:  # a merge (stage._join): crack 1's triangles become crack 0's
+            surfaces[0].triangles = np.concatenate([surfaces[0].triangles,
+                                                    surfaces[1].triangles])
+            surfaces[1].triangles = np.zeros((0, 3, 3))
+        index.sync(surfaces)
+        _check(index, surfaces, rng)
+    assert len(index) > block_scan or block_scan == 2048
+
+
+def test_empty_index_has_no_candidates():
+    index = CrackIndex().sync([])
+    offsets, indices, has = index.candidates(np.zeros((3, 3)), 1.0)
+    assert len(index) == 0 and offsets.tolist() == [0, 0, 0, 0] and len(indices) == 0
+    assert not has.any()
