@@ -439,3 +439,30 @@ def test_surfels_near_a_node_are_those_of_its_body_within_reach_in_order():
             found += len(within)
         assert found > 300
         assert world.contact_grid.count == surfels.count
+
+
+def test_part_labels_are_the_weak_components_of_the_live_pairs_as_scipy_numbers_them():
+    """``component_labels`` (union–find) against scipy's connected components of the
+    graph over pairs with ω' > 0, on random sparse graphs with cut pairs and lone nodes."""
+    from types import SimpleNamespace
+
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from phyxel.contact.topology import component_labels
+
+    rng = np.random.default_rng(11)
+    for n in (1, 7, 60, 400):
+        degree = rng.integers(0, 4, n)
+        offsets = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
+        indices = rng.integers(0, n, int(offsets[-1])).astype(np.int32)
+        weight = np.where(rng.random(len(indices)) < 0.3, 0.0, rng.random(len(indices)))
+        nbr = SimpleNamespace(offsets=offsets, indices=indices, transparency_weight=weight)
+        parts, labels = component_labels(nbr, n)
+        live = weight > 0
+        graph = coo_matrix((np.ones(int(live.sum())), (np.repeat(np.arange(n), degree)[live],
+                                                       indices[live])), shape=(n, n))
+        expected_parts, expected = connected_components(graph, directed=True,
+                                                        connection="weak")
+        assert parts == expected_parts
+        np.testing.assert_array_equal(labels, expected)

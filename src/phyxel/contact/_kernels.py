@@ -655,3 +655,40 @@ def rigid_kick(offsets, members, X, u, v, mass, force, gravity, half_dt):
                                   load)
         _set_velocities(group, v, r, P, M, _angular_velocity(group, mass, r, L))
 
+
+
+@njit
+def _root(parent, i):
+    while parent[i] != i:  # path halving
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit
+def live_components(offsets, indices, weight, out_labels):
+    """Connected components of the graph of pairs (i, indices[q]), q in
+    offsets[i]:offsets[i+1], with weight[q] > 0, edges taken both ways: union–find,
+    then out_labels (n,) numbered in order of each component's lowest node (as
+    ``scipy.sparse.csgraph.connected_components`` numbers them); nodes past the CSR's rows
+    are alone. Returns the count."""
+    n = out_labels.shape[0]
+    parent = np.arange(n)
+    for i in range(offsets.shape[0] - 1):
+        for q in range(offsets[i], offsets[i + 1]):
+            if weight[q] > 0.0:
+                a, b = _root(parent, i), _root(parent, indices[q])
+                if a != b:  # the lower root wins, so a root is its component's lowest node
+                    if a < b:
+                        parent[b] = a
+                    else:
+                        parent[a] = b
+    count = 0
+    for i in range(n):
+        r = _root(parent, i)
+        if r == i:
+            out_labels[i] = count
+            count += 1
+        else:
+            out_labels[i] = out_labels[r]
+    return count

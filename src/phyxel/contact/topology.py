@@ -18,8 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
@@ -33,13 +31,11 @@ __all__ = ["Topology", "component_labels", "current_topology", "force_topology",
 
 def component_labels(neighborhood, count: int) -> tuple[int, np.ndarray]:
     """Number of parts and the (n,) int32 part label of every node (connected components
-    of the node graph over pairs with ω' > 0)."""
-    live = neighborhood.transparency_weight > 0
-    graph = coo_matrix((np.ones(int(live.sum()), np.int8),
-                        (neighborhood.sources()[live], neighborhood.indices[live])),
-                       shape=(count, count))
-    parts, labels = connected_components(graph, directed=True, connection="weak")
-    return int(parts), labels.astype(np.int32)
+    of the node graph over pairs with ω' > 0, numbered in order of their lowest node)."""
+    labels = np.zeros(count, np.int32)
+    parts = _kernels.live_components(neighborhood.offsets, neighborhood.indices,
+                                     neighborhood.transparency_weight, labels)
+    return int(parts), labels
 
 
 @dataclass
