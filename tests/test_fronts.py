@@ -185,3 +185,24 @@ def test_a_segment_through_the_shared_edge_of_two_triangles_hits_one_of_them():
     assert (hit == 0).all()
     symmetric = np.array([[-0.019, 0.0172, 0.0172], [0.019, 0.0172, -0.0172]])
     assert crack_crossings(cracks, symmetric[:1], symmetric[1:], np.array([-1]))[1][0] == 0
+
+
+def test_resampling_changes_says_exactly_which_fronts_resampling_would_change():
+    """The batched check against ``resample_front`` itself, on random open and closed
+    fronts whose gaps straddle the insertion (> spacing) and removal (< spacing/3) bounds."""
+    from phyxel.fracture.front import CrackFront, resample_front, resampling_changes
+
+    rng = np.random.default_rng(5)
+    fronts, spacing = [], []
+    for _ in range(300):
+        k = int(rng.integers(1, 9))
+        steps = rng.choice([0.2, 0.3, 0.5, 0.9, 1.0, 1.2], size=(k, 1)) * rng.normal(0, 1, (k, 3))
+        closed = bool(rng.integers(0, 2)) and k > 2
+        fronts.append(CrackFront(np.cumsum(steps, axis=0), closed=closed, crack=0))
+        spacing.append(float(rng.choice([0.5, 1.0, 1.5])))
+    changes = resampling_changes(fronts, np.array(spacing))
+    for front, s, change in zip(fronts, spacing, changes, strict=True):
+        out = resample_front(front, s)
+        same = out.count == front.count and np.array_equal(out.nodes, front.nodes)
+        assert change == (not same)
+    assert 0 < changes.sum() < len(fronts)

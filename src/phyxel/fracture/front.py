@@ -15,7 +15,7 @@ import numpy as np
 from phyxel.fracture import _kernels
 
 __all__ = ["CrackFront", "tangents", "propagation_vectors", "sweep_triangles",
-           "resample_front", "principal_stress", "split_at_surface"]
+           "resample_front", "resampling_changes", "principal_stress", "split_at_surface"]
 
 
 @dataclass
@@ -140,6 +140,34 @@ def resample_front(front: CrackFront, spacing: float, passes: int = 8,
             break
         front = _insert(front, spacing, patches)
     return _thin(front, spacing, patches)
+
+
+def resampling_changes(fronts: list[CrackFront], spacing: np.ndarray) -> np.ndarray:
+    """(f,) bool: whether ``resample_front`` would change each front at its ``spacing``
+    (f,) [m], for all fronts in one pass: some gap exceeds the spacing (an insertion), or
+    some node that may go has both neighbours closer than spacing/3 (``_thin``'s first
+    removal sees its immediate neighbours, so without such a node none goes)."""
+    if not fronts:
+        return np.zeros(0, bool)
+    sizes = np.array([f.count for f in fronts], np.int64)
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    stop = start + np.repeat(sizes, sizes)
+    closed = np.repeat([f.closed for f in fronts], sizes)
+    owner = np.repeat(np.arange(len(fronts)), sizes)
+    i = np.arange(int(sizes.sum()))
+    nxt = np.where(i + 1 >= stop, start, i + 1)  # wraps: used only where closed or interior
+    prv = np.where(i == start, stop - 1, i - 1)
+    nodes = np.concatenate([f.nodes for f in fronts])
+    gap = np.linalg.norm(nodes[nxt] - nodes, axis=1)  # edge i → i+1
+    back = np.linalg.norm(nodes - nodes[prv], axis=1)
+    s = np.asarray(spacing, float)[owner]
+    interior = closed | ((i != start) & (i + 1 < stop))
+    edge = closed | (i + 1 < stop)
+    wide = edge & (gap > s * (1 + 1e-9))
+    crowded = interior & (back < s / 3) & (gap < s / 3) & np.repeat(sizes > 3, sizes)
+    out = np.zeros(len(fronts), bool)
+    out[owner[wide | crowded]] = True
+    return out
 
 
 def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:

@@ -144,12 +144,13 @@ def painted_candidates(world, painted, S: np.ndarray):
     limit = painted.threshold[painted.curve]
     bound = _bound(S)
     # σ_mm of a weighted mean of node stresses is at most the largest node bound nearby
-    indices = painted.indices[painted.indices < nodes.count]
     near_max = np.zeros(painted.count)
-    if len(indices):
-        owner = np.repeat(np.arange(painted.count), np.diff(painted.offsets))
-        owner = owner[painted.indices < nodes.count]
-        np.maximum.at(near_max, owner, bound[indices])
+    inside = painted.indices < nodes.count
+    filled = np.diff(painted.offsets) > 0
+    if filled.any():  # a segmented max over the CSR rows (their empty rows stay 0)
+        values = np.where(inside, bound[np.where(inside, painted.indices, 0)], 0.0)
+        near_max[filled] = np.maximum(
+            np.maximum.reduceat(values, painted.offsets[:-1][filled]), 0.0)
     rows = np.flatnonzero((near_max > limit) & ~painted.blocked)
     if len(rows) == 0:
         return None

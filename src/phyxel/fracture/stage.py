@@ -23,7 +23,12 @@ from phyxel.fracture.control import (
     register_crack,
 )
 from phyxel.fracture.crack_index import CrackIndex
-from phyxel.fracture.front import CrackFront, resample_front, sweep_triangles
+from phyxel.fracture.front import (
+    CrackFront,
+    resample_front,
+    resampling_changes,
+    sweep_triangles,
+)
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.propagation import classify, propagate_all
 from phyxel.fracture.queries import boundary_gradient
@@ -134,6 +139,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     snap = np.array([_radius(world, f) for f in fronts])
     moves = classify(fronts, olds, lambda f: model.bodies[_body_of(world, f)],
                      all_cracks(world), snap, gradient_step=1e-3 * float(snap.min()))
+    _set_targets(world, moves, snap)
     for move, d in zip(moves, snap, strict=True):
         if not _sweep(world, move, d, work) and not move.outside[1:-1].any():
             kept.append(move.front)  # arrested: nothing changes, not even its end nodes
@@ -161,8 +167,9 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     world.fracture_events.merges += merges
     for crack, triangles in joints:
         _add_triangles(world, crack, triangles, work)
-    world.fronts = [f if settled.get(id(f)) is f.nodes else _resampled(world, f, work)
-                    for f in kept]
+    changes = resampling_changes(kept, np.array([_radius(world, f) for f in kept]))
+    world.fronts = [_resampled(world, f, work) if change and settled.get(id(f)) is not f.nodes
+                    else f for f, change in zip(kept, changes, strict=True)]
     if work.points:
         for f in world.fronts:
             work.points.append(f.nodes)
@@ -192,18 +199,41 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return stress, anchor, closest
 
 
+def _set_targets(world, moves: list, snap: np.ndarray) -> None:
+    """Where each move's nodes sweep to: nodes that reached a surface to their surface
+    point, at the boundary a little beyond it (half the snapping distance along the
+    outward normal), so no node pair near the surface slips past the cut. One gradient
+    query per body."""
+    at_boundary = []
+    for move in moves:
+        move.target = np.where(move.outside[:, None], move.surface_point, move.new)
+        at_boundary.append(np.flatnonzero(move.outside & (move.attach < 0)))
+    bodies: dict[int, list[int]] = {}
+    for index, (move, rows) in enumerate(zip(moves, at_boundary, strict=True)):
+        if len(rows):
+            bodies.setdefault(_body_of(world, move.front), []).append(index)
+    for body, members in bodies.items():
+        points = np.concatenate([moves[i].target[at_boundary[i]] for i in members])
+        steps = np.concatenate([np.full(len(at_boundary[i]), snap[i]) for i in members])
+        # the gradient's difference step is per front; one query per distinct step
+        out = np.empty_like(points)
+        for step in np.unique(steps):
+            rows = steps == step
+            out[rows] = boundary_gradient(world.model.bodies[body], points[rows], 1e-3 * step)
+        start = 0
+        for i in members:
+            rows = at_boundary[i]
+            moves[i].target[rows] += 0.5 * snap[i] * out[start:start + len(rows)]
+            start += len(rows)
+
+
 def _sweep(world, move, snap: float, work: _StepWork) -> bool:
-    """The triangles the front swept this step join its crack's surface. Nodes that reached
-    a surface sweep to their surface point; at the boundary a little beyond it, so no node
-    pair near the surface slips past the cut."""
-    target = np.where(move.outside[:, None], move.surface_point, move.new)
-    at_boundary = move.outside & (move.attach < 0)
-    if at_boundary.any():
-        geometry = world.model.bodies[_body_of(world, move.front)]
-        out = boundary_gradient(geometry, target[at_boundary], 1e-3 * snap)
-        target[at_boundary] += 0.5 * snap * out
-    move.target = target
-    triangles = sweep_triangles(move.old, target, move.front.closed, tolerance=1e-4 * snap)
+    """The triangles the front swept this step (to ``move.target``, ``_set_targets``) join
+    its crack's surface."""
+    if move.target is None:
+        _set_targets(world, [move], np.array([snap]))
+    triangles = sweep_triangles(move.old, move.target, move.front.closed,
+                                tolerance=1e-4 * snap)
     _add_triangles(world, move.front.crack, triangles, work)
     return len(triangles) > 0
 
