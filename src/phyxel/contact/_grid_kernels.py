@@ -30,22 +30,26 @@ def cell_keys(points, cell, out):
 def points_near(X, nodes, reach, node_body, cell, keys, starts, order, position, body, fill,
                 offsets, out):
     """For each node i = nodes[s], the points (surfels) of its own body within reach[s] of
-    X[i], from a grid of cells of edge ``cell`` ≥ reach: the sorted unique cell ``keys``,
-    their entries order[starts[c]:starts[c+1]]. With fill = False counts them into
-    offsets[s + 1]; with fill = True writes them to out[offsets[s]:offsets[s + 1]] in
-    increasing order."""
+    X[i], from a grid of cells of edge ``cell`` (only the cells the ball meets are
+    scanned): the sorted unique cell ``keys``, their entries order[starts[c]:starts[c+1]].
+    With fill = False counts them into offsets[s + 1]; with fill = True writes them to
+    out[offsets[s]:offsets[s + 1]] in increasing order."""
     for s in prange(nodes.shape[0]):
         i = nodes[s]
         r2 = reach[s] * reach[s]
-        cx = np.int64(np.floor(X[i, 0] / cell))
-        cy = np.int64(np.floor(X[i, 1] / cell))
-        cz = np.int64(np.floor(X[i, 2] / cell))
+        # only the cells the ball of reach overlaps: 2 a side mostly (cell ≥ reach), not 3
+        x0 = np.int64(np.floor((X[i, 0] - reach[s]) / cell))
+        y0 = np.int64(np.floor((X[i, 1] - reach[s]) / cell))
+        z0 = np.int64(np.floor((X[i, 2] - reach[s]) / cell))
+        x1 = np.int64(np.floor((X[i, 0] + reach[s]) / cell))
+        y1 = np.int64(np.floor((X[i, 1] + reach[s]) / cell))
+        z1 = np.int64(np.floor((X[i, 2] + reach[s]) / cell))
         found = 0
         base = offsets[s] if fill else 0
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    key = cell_key(cx + dx, cy + dy, cz + dz)
+        for ix in range(x0, x1 + 1):
+            for iy in range(y0, y1 + 1):
+                for iz in range(z0, z1 + 1):
+                    key = cell_key(ix, iy, iz)
                     c = np.searchsorted(keys, key)
                     if c >= keys.shape[0] or keys[c] != key:
                         continue

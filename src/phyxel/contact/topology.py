@@ -71,6 +71,8 @@ class Topology:
     tolerance: np.ndarray = field(default_factory=lambda: np.zeros(0))
     origin: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     unmeasured: bool = False
+    rereferences: int = -1
+    """``world.rereferences`` when the planes were computed (rest space moved since: redo)."""
 
     @property
     def rigid_count(self) -> int:
@@ -178,8 +180,16 @@ def _build(world, key: tuple, cut: int, state, old: Topology | None = None) -> T
     top = Topology(key=key, cut_pairs=cut, labels=labels, part_count=parts,
                    cut_mask=world.neighborhood.transparency_weight <= 0.0)
     settings = world.model
+    top.rereferences = world.rereferences
     if parts > 1 or settings.self_contact:
-        top.depth, top.rest_normal = _surface_planes(world)
+        if (old is not None and old.depth is not None and len(old.labels) == nodes.count
+                and old.rereferences == world.rereferences
+                and old.key[2] <= world.surfels.count):
+            # the planes are geometry, not parts: only those near this change are redone
+            top.depth, top.rest_normal = old.depth, old.rest_normal
+            _replane(world, old, top.depth, top.rest_normal)
+        else:
+            top.depth, top.rest_normal = _surface_planes(world)
         _set_candidates(top, nodes)
     top.tolerance = _born_tolerance(old, labels, parts)
     top.origin = _origin(old, nodes.count)
@@ -239,9 +249,10 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
     return depth, normal
 
 
-def _refresh_planes(world, top: Topology, state) -> None:
-    """The parts did not change, but cracks grew: recompute the planes of the nodes near
-    the surfels added and the pairs cut since ``top`` was built (their surfaces changed)."""
+def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> bool:
+    """Recompute in ``depth`` and ``normal`` the planes of the nodes near the surfels added
+    and the pairs cut since ``top`` was current (their surfaces changed). Returns whether
+    any node's were."""
     nodes, nbr = world.nodes, world.neighborhood
     cut = nbr.transparency_weight <= 0.0
     dirty = np.zeros(nodes.count, bool)
@@ -253,13 +264,19 @@ def _refresh_planes(world, top: Topology, state) -> None:
         reach = SURFEL_SEARCH * float(nodes.spacing.max())
         dirty[cKDTree(new_surfels).sparse_distance_matrix(
             world.rest_tree, reach, output_type="ndarray")["j"]] = True
-    top.cut_mask = cut
     rows = np.flatnonzero(dirty)
-    if len(rows) == 0 or top.depth is None:
-        return
-    _surface_planes(world, rows, top.depth, top.rest_normal)
-    _set_candidates(top, nodes)
-    state.allocate(len(top.candidates))
+    if len(rows) == 0:
+        return False
+    _surface_planes(world, rows, depth, normal)
+    return True
+
+
+def _refresh_planes(world, top: Topology, state) -> None:
+    """The parts did not change, but cracks grew: recompute the planes that changed."""
+    if top.depth is not None and _replane(world, top, top.depth, top.rest_normal):
+        _set_candidates(top, world.nodes)
+        state.allocate(len(top.candidates))
+    top.cut_mask = world.neighborhood.transparency_weight <= 0.0
 
 
 def _rigid_fragments(top: Topology, nodes, limit: int) -> None:
