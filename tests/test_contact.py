@@ -466,3 +466,36 @@ def test_part_labels_are_the_weak_components_of_the_live_pairs_as_scipy_numbers_
                                                         connection="weak")
         assert parts == expected_parts
         np.testing.assert_array_equal(labels, expected)
+
+
+def test_kept_surface_planes_equal_planes_computed_afresh_while_a_plate_shatters(monkeypatch):
+    """The contact planes are refreshed only near what changed (new surfels, newly cut
+    pairs, new crack triangles) and kept when the parts change; after every contact stage of
+    a shattering plate they must equal the planes computed from scratch (as sets: the slot
+    order may differ). Missing the crack triangles that grow past a node whose pairs were
+    already cut left nodes reading their fracture face up to 7 mm (half a spacing) away."""
+    from pathlib import Path
+
+    import phyxel.contact.topology as topology
+    import phyxel.simulation as simulation
+    from phyxel import load_scene
+
+    stage = simulation.contact_stage
+    checked = []
+
+    def checking(world):
+        stage(world)
+        top = world.contact.topology if world.contact is not None else None
+        if top is None or top.depth is None:
+            return
+        depth, _ = topology._surface_planes(world)
+        fresh = np.sort(np.where(np.isinf(depth), -1.0, depth), axis=1)
+        kept = np.sort(np.where(np.isinf(top.depth), -1.0, top.depth), axis=1)
+        checked.append(int(np.count_nonzero(np.abs(fresh - kept).max(axis=1) > 1e-12)))
+
+    monkeypatch.setattr(simulation, "contact_stage", checking)
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "plate_drop.toml")
+    sim = Simulation(scene)
+    sim.advance(2.0 / scene.simulation.fps)
+    assert len(checked) > 20 and sim.fragments().max() > 0
+    assert max(checked) == 0

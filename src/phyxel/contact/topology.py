@@ -73,6 +73,8 @@ class Topology:
     unmeasured: bool = False
     rereferences: int = -1
     """``world.rereferences`` when the planes were computed (rest space moved since: redo)."""
+    triangles: list = field(default_factory=list)
+    """Each crack's triangle count when the planes were last brought up to date."""
 
     @property
     def rigid_count(self) -> int:
@@ -178,6 +180,7 @@ def _build(world, key: tuple, cut: int, state, old: Topology | None = None) -> T
     parts, labels = component_labels(world.neighborhood, nodes.count)
     nodes.fragment[:] = labels
     top = Topology(key=key, cut_pairs=cut, labels=labels, part_count=parts,
+                   triangles=_triangle_counts(world),
                    cut_mask=world.neighborhood.transparency_weight <= 0.0)
     settings = world.model
     top.rereferences = world.rereferences
@@ -264,11 +267,34 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
         reach = SURFEL_SEARCH * float(nodes.spacing.max())
         dirty[cKDTree(new_surfels).sparse_distance_matrix(
             world.rest_tree, reach, output_type="ndarray")["j"]] = True
+    # a crack that grows past a node whose pairs it (or another crack) had cut already
+    # gives the node a nearer crack plane with no new cut and maybe no surfel in reach
+    new_triangles = _new_triangles(world, top.triangles)
+    if len(new_triangles):
+        centres = new_triangles.mean(axis=1)
+        radius = np.linalg.norm(new_triangles - centres[:, None], axis=2).max()
+        dirty[cKDTree(centres).sparse_distance_matrix(
+            world.rest_tree, float(nodes.spacing.max()) + float(radius),
+            output_type="ndarray")["j"]] = True
     rows = np.flatnonzero(dirty)
     if len(rows) == 0:
         return False
     _surface_planes(world, rows, depth, normal)
     return True
+
+
+def _triangle_counts(world) -> list[int]:
+    return [len(surface.triangles) for surface in world.crack_surfaces]
+
+
+def _new_triangles(world, counts: list[int]) -> np.ndarray:
+    """(t, 3, 3) the crack triangles added since each crack had ``counts`` (a crack that
+    lost triangles to a merge counts wholly as new, and so does the crack it joined)."""
+    surfaces = world.crack_surfaces
+    merged = any(len(s.triangles) < c for s, c in zip(surfaces, counts, strict=False))
+    parts = [s.triangles if merged or c >= len(counts) else s.triangles[counts[c]:]
+             for c, s in enumerate(surfaces)]
+    return np.concatenate(parts or [np.zeros((0, 3, 3))]).reshape(-1, 3, 3)
 
 
 def _refresh_planes(world, top: Topology, state) -> None:
@@ -277,6 +303,7 @@ def _refresh_planes(world, top: Topology, state) -> None:
         _set_candidates(top, world.nodes)
         state.allocate(len(top.candidates))
     top.cut_mask = world.neighborhood.transparency_weight <= 0.0
+    top.triangles = _triangle_counts(world)
 
 
 def _rigid_fragments(top: Topology, nodes, limit: int) -> None:
