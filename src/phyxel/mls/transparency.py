@@ -204,7 +204,9 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
         length = np.where(raw[pair] > 0.0, np.linalg.norm(
             rest_position[indices[pair]] - probe[local], axis=1), 0.0)
         reach = np.zeros(len(rows))
-        np.maximum.at(reach, local, length)
+        starts = np.flatnonzero(np.diff(local, prepend=-1))  # local is sorted: row runs
+        if len(starts):
+            reach[local[starts]] = np.maximum.reduceat(length, starts)
         cand_offsets, cand, has = cracks.group_candidates(probe, reach)
         has &= reach > 0.0
         if has.any():
@@ -215,8 +217,12 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
             cand_offsets = np.zeros(len(keep) + 1, np.int64)
             np.cumsum(cand_counts, out=cand_offsets[1:])
             rows, probe = rows[keep], probe[keep]
-            sub_offsets, pair = _sub_csr(offsets, rows)
-            counts = np.diff(sub_offsets)
+            kept = has[local]
+            renumber = np.cumsum(has) - 1
+            pair, local = pair[kept], renumber[local[kept]]
+            counts = np.bincount(local, minlength=len(rows))
+            sub_offsets = np.zeros(len(rows) + 1, np.int64)
+            np.cumsum(counts, out=sub_offsets[1:])
             sub_indices = indices[pair]
             sub_raw = raw[pair]
             # the kernel writes a pair's crack and crossing only where it lowers the weight
