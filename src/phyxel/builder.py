@@ -26,6 +26,7 @@ from phyxel.integrate import timestep
 from phyxel.integrate.constraints import ConstraintSet, apply_constraints
 from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.forces import ForceBuffers, material_table, node_stabilization
+from phyxel.mls.boundary_visibility import cut_through_boundary
 from phyxel.mls.embedding import Embedding, build_embedding
 from phyxel.mls.neighborhood import Neighborhood, build_neighborhood, node_weights
 from phyxel.mls.transparency import PairCuts
@@ -212,6 +213,8 @@ def build_world(scene) -> World:
                              node_weights(nodes))
     embedding = build_embedding(surfels.rest_position, surfels.body, nodes.rest_position,
                                 nodes.support_radius, nodes.body)
+    # the boundary is opaque: no pair couples through the air across a concavity
+    cut_through_boundary([s.geometry for s in samples], nodes, nbr, surfels, embedding)
     buffers = ForceBuffers.allocate(nodes.count, nbr.pair_count)
     buffers.stab_coef[:] = node_stabilization(scene.simulation.stabilization, params, nodes, nbr)
 
