@@ -127,6 +127,25 @@ def test_pairs_across_the_finished_crack_are_cut_and_were_partly_weighted_near_t
     assert np.all(labels[nbr.sources()[live]] == labels[nbr.indices[live]])
 
 
+def test_every_surfel_of_the_broken_bar_follows_one_fragment(penny_bar):
+    """A surfel weighted on both halves would hang between them as they part
+    (``fracture.surfel_parts``): each surfel's weights lie in one fragment, and sum to 1."""
+    sim = penny_bar["sim"]
+    w = sim._world
+    embedding = w.embedding
+    labels = sim.fragments()
+    used = embedding.weight > 0
+    source = embedding.source()[used]
+    part = labels[embedding.indices[used]]
+    lo = np.full(w.surfels.count, np.iinfo(np.int64).max)
+    hi = np.full(w.surfels.count, -1)
+    np.minimum.at(lo, source, part)
+    np.maximum.at(hi, source, part)
+    assert labels.max() == 1 and np.all(lo[source] == hi[source])
+    np.testing.assert_allclose(np.bincount(embedding.source(), weights=embedding.weight,
+                                           minlength=w.surfels.count), 1.0, atol=1e-12)
+
+
 def test_mass_is_unchanged_by_fracture(penny_bar):
     assert penny_bar["sim"].nodes.mass.sum() == penny_bar["start_mass"]
 

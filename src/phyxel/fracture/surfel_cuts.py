@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.fracture.surface import CrackSet
+from phyxel.fracture.surfel_parts import follow_one_part
 from phyxel.fracture.surfels import visibility_points
 from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.transparency import cut_embedding
@@ -88,7 +89,8 @@ def near_nodes(world, centres: list[np.ndarray], swept: CrackSet,
 def settle_surfel_cuts(world) -> None:
     """Cut the surfel embeddings by the triangles swept since the last call (a no-op when the
     cracks did not change): every surfel embedded in a node within reach of one is tested,
-    and the partly cut surfel pairs follow the fronts."""
+    and the partly cut surfel pairs follow the fronts; then every surfel follows one part
+    (``surfel_parts``)."""
     pending = world.pending_cuts
     if not pending:
         return
@@ -101,3 +103,4 @@ def settle_surfel_cuts(world) -> None:
     cut_embedding(embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=np.flatnonzero(seen),
                   cuts=world.surfel_cuts)
+    follow_one_part(world)

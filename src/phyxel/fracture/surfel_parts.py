@@ -1,0 +1,75 @@
+"""Every surfel follows one part.
+
+The crack surfaces cut a surfel's embedding pairs (the transparency method, Pauly et al.
+2005, Fig. 4), but a surfel right where a crack meets the surface lies on the crack's edge:
+its segments to the nodes on either side may pass just beside the crack's last triangles,
+and it keeps weights on two pieces. When the pieces part, it is interpolated between them
+and hangs in the air between flying fragments (260 such specks in the Fig. 1 sculpture six
+frames after the burst, every one of them weighted across two or more fragments). And a
+surfel whose every pair was cut kept its last weights, across the crack, for the same
+effect.
+
+So once the cracks changed, a surfel with weight on several parts keeps only the part that
+holds most of its raw weight, and a surfel with no visible node at all follows its nearest
+node alone: it belongs to the edge of that node's piece.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyxel.mls.transparency import normalise
+
+__all__ = ["follow_one_part"]
+
+
+def follow_one_part(world) -> np.ndarray:
+    """Restrict every surfel's embedding to one part (see the module docstring); returns
+    the surfels whose weights changed."""
+    from phyxel.contact.topology import fragment_labels  # contact builds on fracture
+
+    embedding = world.embedding
+    if len(embedding.indices) == 0:
+        return np.zeros(0, np.int64)
+    labels = fragment_labels(world).astype(np.int64)
+    if labels.max(initial=0) == 0:
+        return np.zeros(0, np.int64)
+    source = embedding.source()
+    part = labels[embedding.indices]
+    live = embedding.raw > 0.0
+    # the raw weight each surfel puts on each part, and its heaviest part
+    key = source[live] * np.int64(labels.max() + 1) + part[live]
+    keys, inverse = np.unique(key, return_inverse=True)
+    mass = np.bincount(inverse, weights=embedding.raw[live])
+    owner = keys // (labels.max() + 1)
+    order = np.lexsort((-mass, owner))  # per surfel, heaviest part first
+    first = order[np.flatnonzero(np.diff(owner[order], prepend=-1))]
+    best = np.full(world.surfels.count, -1, np.int64)
+    best[owner[first]] = keys[first] % (labels.max() + 1)
+    parts_per_surfel = np.bincount(owner, minlength=world.surfels.count)
+    mixed = np.flatnonzero(parts_per_surfel > 1)
+    changed = [mixed]
+    if len(mixed):
+        drop = live & (parts_per_surfel[source] > 1) & (part != best[source])
+        embedding.raw[drop] = 0.0
+        normalise(embedding, mixed)
+    # surfels that see no node: their nearest node alone (by rest distance)
+    counts = np.diff(embedding.offsets)
+    blind = np.flatnonzero((parts_per_surfel == 0) & (counts > 0))
+    if len(blind):
+        rows = np.repeat(blind, counts[blind])
+        pairs = np.repeat(embedding.offsets[blind] - np.cumsum(counts[blind]) + counts[blind],
+                          counts[blind]) + np.arange(int(counts[blind].sum()))
+        distance = np.linalg.norm(world.nodes.rest_position[embedding.indices[pairs]]
+                                  - world.surfels.rest_position[rows], axis=1)
+        nearest = pairs[np.lexsort((distance, rows))]
+        nearest = nearest[np.flatnonzero(np.diff(rows[np.lexsort((distance, rows))],
+                                                 prepend=-1))]
+        weights = embedding.weight[pairs]
+        single = np.zeros(len(pairs))
+        single[np.searchsorted(pairs, nearest)] = 1.0
+        moved = np.bincount(np.searchsorted(blind, rows), weights=np.abs(weights - single),
+                            minlength=len(blind)) > 0
+        embedding.weight[pairs] = single
+        changed.append(blind[moved])
+    return np.unique(np.concatenate(changed))
