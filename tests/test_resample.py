@@ -181,6 +181,14 @@ def _cauchy(sim, node, F):
     (np.array([[1.6, 0.1, 0.0], [0.0, 0.8, 0.05], [0.0, 0.0, 0.9]]), np.zeros((3, 3))),
     # a small elastic strain and no plastic strain: the same Cauchy stress after
     (np.array([[1.004, 0.001, 0.0], [0.0, 0.998, 0.0005], [0.0, 0.0, 1.001]]), None),
+    # a node crushed plastically to 0.7 of its height that still carries a load (the clay
+    # lump's nodes at the ground): its Cauchy stress, not its strain, is carried over (the
+    # strain pushed forward, F⁻ᵀ E_e F⁻¹, had multiplied the vertical stress by 4)
+    (np.array([[1.2, 0.05, 0.0], [0.0, 0.7, 0.03], [0.0, 0.0, 1.15]]),
+     np.array([[0.0, 0.01, 0.0], [0.01, -0.03, 0.0], [0.0, 0.0, 0.0]])),
+    # a strand drawn out to twice its length under tension (the bubble gum)
+    (np.array([[2.0, 0.0, 0.0], [0.0, 0.72, 0.0], [0.0, 0.0, 0.69]]),
+     np.diag([0.02, -0.004, -0.004])),
 ])
 def test_rereference_keeps_mass_shape_and_stress(F, elastic):
     if elastic is None:

@@ -11,10 +11,9 @@ when the plastic strain that flowed since its last re-reference grows past its m
   stay (the paper's fixed supports), and every node pair the flow stretched out of reach
   gets a node between its ends (``sampling.stretch.fill_stretched_gaps``), so the body stays
   connected and its node count grows as it is drawn out;
-* the plastic strain is absorbed by the new rest shape; the elastic strain is kept, pushed
-  forward to the new frame, as a negative plastic strain: E_p ← −F⁻ᵀ (E − E_p) F⁻¹, so the
-  stress does not jump (for small elastic strain F⁻ᵀ(E − E_p)F⁻¹ is the elastic Green strain
-  of the current shape, whatever the plastic part);
+* the plastic strain is absorbed by the new rest shape; the elastic strain is kept as a
+  negative plastic strain, E_p ← −E_e', where E_e' is the strain whose stress is the old
+  Cauchy stress σ = F S Fᵀ / det F, so the forces do not jump (``_pushed_elastic_strain``);
 * the true strain of F is added to ``Nodes.drawn_strain``; past the material's
   ``ductile_strain`` a node's fracture threshold drops to its yield stress
   (``mechanics.ductile``);
@@ -179,6 +178,32 @@ def _rest_volumes(nodes, rows: np.ndarray, det: np.ndarray) -> np.ndarray:
     return out
 
 
+def _pushed_elastic_strain(F: np.ndarray, elastic: np.ndarray, params: np.ndarray,
+                           material: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) the elastic strain a node keeps when its current shape becomes its rest
+    shape: the strain whose stress, in the new frame, is the Cauchy stress of the old one,
+    E_e' = C⁻¹ : σ with σ = F S Fᵀ / det F and S = C : E_e (St. Venant–Kirchhoff, the
+    material's λ and μ), so the forces do not jump (``mechanics/_kernels``: a node's pair
+    force is V P d with P = F S; the new frame has F' = I, V' = V det F and d' = F⁻ᵀ d, so
+    V' S' d' = V F S d needs S' = σ).
+
+    Not the strain pushed forward, F⁻ᵀ E_e F⁻¹: that carries a strain, not a stress, and
+    scales each principal component by λ_k⁻² where the stress scales by λ_k²/det F. A node
+    crushed to 0.7 of its height at a contact had its vertical stress multiplied by four at
+    each re-reference, flowed on at once, and the resting clay lump of
+    ``scenes/clay_drop.toml`` re-referenced four times a frame until it broke."""
+    from phyxel.mechanics import _kernels as mech
+
+    lam = params[material, mech.LAMBDA][:, None, None]
+    mu = params[material, mech.MU][:, None, None]
+    eye = np.eye(3)
+    trace = np.trace(elastic, axis1=1, axis2=2)[:, None, None]
+    S = lam * trace * eye + 2.0 * mu * elastic
+    sigma = np.einsum("nab,nbc,ndc->nad", F, S, F) / np.linalg.det(F)[:, None, None]
+    trace = np.trace(sigma, axis1=1, axis2=2)[:, None, None]
+    return (sigma - lam / (3.0 * lam + 2.0 * mu) * trace * eye) / (2.0 * mu)
+
+
 def rereference(world, bodies: list[int]) -> None:
     """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
     settle_surfel_cuts(world)  # the surfels move with the field of this step's cracks
@@ -189,8 +214,8 @@ def rereference(world, bodies: list[int]) -> None:
     F = np.eye(3) + G[rows]
     E = 0.5 * (np.einsum("nab,nac->nbc", F, F) - np.eye(3))
     elastic = E - _tensor(nodes.plastic_strain[rows])
-    F_inv = np.linalg.inv(F)
-    pushed = np.einsum("nba,nbc,ncd->nad", F_inv, elastic, F_inv)
+    pushed = _pushed_elastic_strain(F, elastic, world.model.material_params,
+                                    nodes.material[rows])
     # surfels first: they are carried by the old field
     chosen = np.flatnonzero(np.isin(surfels.body, bodies))
     if len(chosen):
