@@ -365,8 +365,52 @@ def test_a_body_drawn_past_its_ductile_strain_loses_its_strength():
     count = sim.nodes.count
     rereference(sim._world, [0])
     sim._update_forces()
-    drawn = sim.nodes.drawn_strain[:count]
+    H = sim.nodes.drawn_strain[:count]
+    drawn = np.sqrt((H[:, :3] ** 2).sum(1) + 2 * (H[:, 3:] ** 2).sum(1))
     np.testing.assert_allclose(drawn, np.log(1.6) * np.sqrt(1.5), rtol=1e-6)
     assert (sim.nodes.threshold == 1.0e9).all()
     ductile_stage(sim._world)
     assert (sim.nodes.threshold == 1.0e5 * 0.1).all()
+
+
+def test_drawn_strain_adds_up_a_drawing_and_cancels_a_reversal():
+    """The drawn strain is the true strain of the whole deformation over re-references: two
+    coaxial draws add their logarithms, rotated or not; a bend one way and back (a strand
+    leaving a grip) leaves nothing, where a sum of norms |ln U| would count it twice."""
+    from phyxel.integrate.constraints import rotation_matrix
+    from phyxel.mechanics.ductile import accumulated_drawn_strain
+
+    def norm(H):
+        return np.sqrt((H[:, :3] ** 2).sum(1) + 2 * (H[:, 3:] ** 2).sum(1))
+
+    def draw(lam):
+        return np.diag([lam, lam ** -0.5, lam ** -0.5])
+
+    R1, R2 = rotation_matrix([0.3, -0.2, 0.9]), rotation_matrix([-0.5, 0.4, 0.1])
+    H = accumulated_drawn_strain(np.zeros((1, 6)), (R1 @ draw(1.3))[None])
+    np.testing.assert_allclose(norm(H), np.sqrt(1.5) * np.log(1.3), rtol=1e-12)
+    # the next draw along the same material line, now turned by R1, then the frame turns by R2
+    second = R2 @ R1 @ draw(1.5) @ R1.T
+    np.testing.assert_allclose(norm(accumulated_drawn_strain(H, second[None])),
+                               np.sqrt(1.5) * np.log(1.3 * 1.5), rtol=1e-12)
+    back = R2 @ R1 @ draw(1.3) @ R1.T @ np.linalg.inv(R1 @ draw(1.3) @ draw(1.3) @ R1.T)
+    assert norm(accumulated_drawn_strain(H, back[None]))[0] < 1e-12
+
+
+def test_one_node_drawn_far_does_not_tear_a_body_drawn_little():
+    """The drawn strain that tears is the mean over a node's support (a nonlocal damage
+    variable): one node's value past the limit is not enough, a region's is."""
+    from phyxel.mechanics.ductile import drawn_past_limit, nonlocal_drawn_strain
+
+    extra = ("\nfracture_threshold = 1.0e9\nductile_strain = 0.5\nplastic_yield = 0.1"
+             "\nplastic_creep = 1.0")
+    sim, _ = _stretched_cube(1.4, extra)  # true strain 1.5^0.5 ln 1.4 = 0.41 everywhere
+    world, nodes = sim._world, sim.nodes
+    rows = np.arange(nodes.count)
+    np.testing.assert_allclose(nonlocal_drawn_strain(world), np.sqrt(1.5) * np.log(1.4),
+                               rtol=1e-9)
+    lone = int(np.argmin(np.linalg.norm(nodes.rest_position, axis=1)))
+    nodes.drawn_strain[lone] = [0.12, -0.06, -0.06, 0.0, 0.0, 0.0]  # 0.56 alone
+    assert not drawn_past_limit(world, rows).any()
+    nodes.drawn_strain[:] = [0.12, -0.06, -0.06, 0.0, 0.0, 0.0]     # the whole body
+    assert drawn_past_limit(world, rows).all()

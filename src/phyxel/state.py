@@ -85,7 +85,7 @@ class Nodes(_Columns):
         "score_normal": ((3,), np.float64),
         "origin": ((3,), np.float64),
         "initial_omega": ((), np.float64),
-        "drawn_strain": ((), np.float64),
+        "drawn_strain": ((6,), np.float64),
         "weight_per_mass": ((), np.float64),
         "reference_plastic_strain": ((6,), np.float64),
     }
@@ -129,8 +129,9 @@ class Nodes(_Columns):
         "resampling holds a node to min(Ω_min, this), so it never rewrites the initial sampling"
     )
     drawn_strain = _column(
-        "drawn_strain", "(n,) float64, true (Hencky) strain norm |ln U| summed over the "
-        "re-references of the node's body: how far a highly plastic material has been drawn"
+        "drawn_strain", "(n, 6) float64, the true (Hencky) strain tensor of the deformation "
+        "the node's body went through over its re-references, in the current rest frame "
+        "(Voigt xx yy zz yz xz xy): how far a highly plastic material has been drawn"
     )
     reference_plastic_strain = _column(
         "reference_plastic_strain", "(n, 6) float64, the plastic strain E_p right after the "

@@ -3,9 +3,11 @@
 
 Plastic flow caps the stress near the yield stress: a fracture threshold above it is never
 reached, and one below it breaks the material before it flows. So a material with a finite
-``ductile_strain`` tears where it has been drawn past that true strain: the Hencky strain
-norm |ln U| (F = R U) summed over the re-references of its body (``Nodes.drawn_strain``) plus
-the strain since the last one. There its fracture threshold drops to its yield stress
+``ductile_strain`` tears where it has been drawn past that true strain: the norm of the
+true (Hencky) strain of the deformation it went through, accumulated as a tensor over the
+re-references of its body (``Nodes.drawn_strain``, ``accumulated_drawn_strain``) plus the
+strain since the last one, averaged over the node's support (``nonlocal_drawn_strain``).
+There its fracture threshold drops to its yield stress
 E × ``plastic_yield`` (``exhausted_threshold``): drawn-out material can carry no more than
 that; for crack initiation at the nodes and for the crack fronts alike, so the usual stress
 criterion (§3) starts the crack and drives it through the part that is still being drawn,
@@ -20,7 +22,9 @@ import numpy as np
 
 from phyxel.mechanics import _kernels as mech
 
-__all__ = ["exhausted_threshold", "hencky_norm", "drawn_past_limit", "ductile_stage"]
+__all__ = ["exhausted_threshold", "hencky_norm", "accumulated_drawn_strain",
+           "local_drawn_strain", "nonlocal_drawn_strain",
+           "drawn_past_limit", "ductile_stage"]
 
 
 def exhausted_threshold(params: np.ndarray, material: np.ndarray) -> np.ndarray:
@@ -35,9 +39,73 @@ def hencky_norm(F: np.ndarray) -> np.ndarray:
     return np.sqrt(np.sum((0.5 * np.log(np.maximum(stretch2, 1e-300))) ** 2, axis=1))
 
 
+def _log_stretch(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ln U and R of F = R U, each (n, 3, 3)."""
+    stretch2, Q = np.linalg.eigh(np.einsum("nab,nac->nbc", F, F))
+    log = 0.5 * np.log(np.maximum(stretch2, 1e-300))
+    ln_U = np.einsum("nak,nk,nbk->nab", Q, log, Q)
+    inv_U = np.einsum("nak,nk,nbk->nab", Q, np.exp(-log), Q)
+    return ln_U, np.einsum("nab,nbc->nac", F, inv_U)
+
+
+def _tensor(voigt: np.ndarray) -> np.ndarray:
+    i, j = np.array([0, 1, 2, 1, 0, 0]), np.array([0, 1, 2, 2, 2, 1])
+    out = np.empty((len(voigt), 3, 3))
+    out[:, i, j] = voigt
+    out[:, j, i] = voigt
+    return out
+
+
+def _voigt(tensor: np.ndarray) -> np.ndarray:
+    return tensor[:, [0, 1, 2, 1, 0, 0], [0, 1, 2, 2, 2, 1]]
+
+
+def accumulated_drawn_strain(drawn: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """(n, 6) the drawn strain H (Voigt, ``Nodes.drawn_strain``) after a re-reference whose
+    deformation is F = R U: H ← R (H + ln U) Rᵀ, the true strain of the whole deformation
+    carried into the new rest frame (exact when the steps share principal axes). A strand
+    drawn out in steps adds them up; material bent one way and back (where a sagging strand
+    leaves a grip) adds nothing, as a sum of norms |ln U| would."""
+    ln_U, R = _log_stretch(F)
+    return _voigt(np.einsum("nab,nbc,ndc->nad", R, _tensor(drawn) + ln_U, R))
+
+
+def local_drawn_strain(world) -> np.ndarray:
+    """(n,) each node's own drawn strain |H + ln U|: the true strain of the deformation its
+    body went through, over the re-references (``Nodes.drawn_strain``) and since the last."""
+    ln_U, _ = _log_stretch(np.eye(3) + world.buffers.G)
+    total = _tensor(world.nodes.drawn_strain) + ln_U
+    return np.sqrt(np.einsum("nab,nab->n", total, total))
+
+
+def nonlocal_drawn_strain(world) -> np.ndarray:
+    """(n,) the drawn strain that tears a node: the mean of its own and its visible
+    neighbours' ``local_drawn_strain``, weighted by ω'_ij s_j (the transparency weights, so
+    no average reaches across a crack, times each node's share s of its initial sample, as
+    in the MLS sums; the node itself with ω(0) = 1).
+
+    A nonlocal average of the variable that drives the damage, as in nonlocal damage models
+    (Pijaudier-Cabot and Bažant 1987): strain that softens the material localises, and a
+    single node's value follows its discretisation, not the drawn material. Summed over the
+    re-references, the jitter of single nodes' gradients builds up: in the bubble gum drawn
+    to 1.6 times its length, the material's drawn strain is √1.5 ln 1.6 = 0.58 and the
+    median node's 0.6, but a few light nodes had 1.0, and the gum tore at the first of them,
+    next to a grip, at 1.7 times its length, instead of where it is drawn thinnest."""
+    nodes, nbr = world.nodes, world.neighborhood
+    local = local_drawn_strain(world)
+    share = nodes.mass * nodes.weight_per_mass
+    source = nbr.sources()
+    weight = nbr.transparency_weight * share[nbr.indices]
+    total = share + np.bincount(source, weights=weight, minlength=nodes.count)
+    summed = share * local + np.bincount(source, weights=weight * local[nbr.indices],
+                                         minlength=nodes.count)
+    return np.divide(summed, total, out=local.copy(), where=total > 0)
+
+
 def drawn_past_limit(world, rows: np.ndarray) -> np.ndarray:
     """(len(rows),) bool: the nodes ``rows`` drawn past their material's ductile strain
-    (accumulated over the re-references plus the current strain)."""
+    (``nonlocal_drawn_strain``: accumulated over the re-references plus the current strain,
+    averaged over the node's support)."""
     limit = world.model.ductile_strain
     rows = np.asarray(rows, np.int64)
     if limit is None or len(rows) == 0:
@@ -47,9 +115,7 @@ def drawn_past_limit(world, rows: np.ndarray) -> np.ndarray:
     out = np.zeros(len(rows), bool)
     finite = np.isfinite(bound)
     if finite.any():
-        at = rows[finite]
-        G = world.buffers.G[at]
-        drawn = nodes.drawn_strain[at] + hencky_norm(np.eye(3) + G)
+        drawn = nonlocal_drawn_strain(world)[rows[finite]]
         out[finite] = drawn > bound[finite]
     return out
 

@@ -14,7 +14,7 @@ when the plastic strain that flowed since its last re-reference grows past its m
 * the plastic strain is absorbed by the new rest shape; the elastic strain is kept as a
   negative plastic strain, E_p ← −E_e', where E_e' is the strain whose stress is the old
   Cauchy stress σ = F S Fᵀ / det F, so the forces do not jump (``_pushed_elastic_strain``);
-* the true strain of F is added to ``Nodes.drawn_strain``; past the material's
+* the true strain of F is added to the tensor ``Nodes.drawn_strain``; past the material's
   ``ductile_strain`` a node's fracture threshold drops to its yield stress
   (``mechanics.ductile``);
 * neighbours are found anew in the new rest space (a KD-tree, see ``sampling.rebuild``), and
@@ -38,7 +38,7 @@ import numpy as np
 
 from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.geometry.point_shape import PointSetShape
-from phyxel.mechanics.ductile import ductile_stage, hencky_norm
+from phyxel.mechanics.ductile import accumulated_drawn_strain, ductile_stage
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import deform, point_gradient
 from phyxel.model import BodyGeometry
@@ -243,7 +243,7 @@ def rereference(world, bodies: list[int]) -> None:
     nodes.spacing[rows] *= np.cbrt(np.clip(np.linalg.det(F), 0.5, 2.0))
     nodes.plastic_strain[rows] = -_voigt(pushed)
     nodes.reference_plastic_strain[rows] = nodes.plastic_strain[rows]
-    nodes.drawn_strain[rows] += hencky_norm(F)
+    nodes.drawn_strain[rows] = accumulated_drawn_strain(nodes.drawn_strain[rows], F)
     bodies_geometry = list(world.model.bodies)
     for b in bodies:
         boundary = np.flatnonzero((surfels.body == b) & (surfels.kind == SHEET_BOUNDARY))
