@@ -40,12 +40,17 @@ def hencky_norm(F: np.ndarray) -> np.ndarray:
 
 
 def _log_stretch(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """ln U and R of F = R U, each (n, 3, 3)."""
+    """ln U and R of F = R U, each (n, 3, 3); 0 and I where F is not finite."""
+    ln_U = np.zeros_like(F)
+    R = np.broadcast_to(np.eye(3), F.shape).copy()
+    good = np.isfinite(F).all(axis=(1, 2))
+    F = F[good]
     stretch2, Q = np.linalg.eigh(np.einsum("nab,nac->nbc", F, F))
     log = 0.5 * np.log(np.maximum(stretch2, 1e-300))
-    ln_U = np.einsum("nak,nk,nbk->nab", Q, log, Q)
+    ln_U[good] = np.einsum("nak,nk,nbk->nab", Q, log, Q)
     inv_U = np.einsum("nak,nk,nbk->nab", Q, np.exp(-log), Q)
-    return ln_U, np.einsum("nab,nbc->nac", F, inv_U)
+    R[good] = np.einsum("nab,nbc->nac", F, inv_U)
+    return ln_U, R
 
 
 def _tensor(voigt: np.ndarray) -> np.ndarray:
