@@ -77,10 +77,11 @@ class Material(_Strict):
     ] = Field(
         math.inf,
         allow_inf_nan=True,
-        description="Accumulated true (Hencky) strain norm that a re-referencing material "
-        "can be drawn to before it tears: where it is exceeded the fracture threshold drops to "
-        "the yield stress young × plastic_yield, so the drawing stress starts a crack, > 0; "
-        'inf (or "inf") = never.',
+        description="Norm of the true (Hencky) strain of the deformation a re-referencing "
+        "material has gone through (accumulated as a tensor over its re-references, averaged "
+        "over a node's support) at which it tears: where it is exceeded the fracture threshold "
+        "drops to the yield stress young × plastic_yield, so the drawing stress starts a "
+        'crack, > 0; inf (or "inf") = never.',
     )
     color: Color = Field((0.75, 0.72, 0.68), description="Linear RGB albedo, each in [0, 1].")
 
