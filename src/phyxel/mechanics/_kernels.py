@@ -279,3 +279,99 @@ def gather_forces(incoming_offsets, incoming_pairs, pair, self_term, out_force):
         out_force[j, 0] = f0
         out_force[j, 1] = f1
         out_force[j, 2] = f2
+
+
+# --- ductile tearing: the drawn strain (mechanics/ductile.py) -------------------------------
+@njit(inline="always")
+def _jacobi_rotate(a, q, p, r):
+    """One Jacobi rotation zeroing a[p, r] of the symmetric 3×3 ``a``; q accumulates the
+    eigenvectors (columns)."""
+    apr = a[p, r]
+    if apr == 0.0:
+        return
+    theta = (a[r, r] - a[p, p]) / (2.0 * apr)
+    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+    if theta < 0.0:
+        t = -t
+    c = 1.0 / np.sqrt(t * t + 1.0)
+    s = t * c
+    for k in range(3):
+        akp = a[k, p]
+        akr = a[k, r]
+        a[k, p] = c * akp - s * akr
+        a[k, r] = s * akp + c * akr
+    for k in range(3):
+        apk = a[p, k]
+        ark = a[r, k]
+        a[p, k] = c * apk - s * ark
+        a[r, k] = s * apk + c * ark
+    for k in range(3):
+        qkp = q[k, p]
+        qkr = q[k, r]
+        q[k, p] = c * qkp - s * qkr
+        q[k, r] = s * qkp + c * qkr
+
+
+@njit_parallel
+def drawn_strain_norms(G, H, out):
+    """out[i] = |H_i + ln U_i| (Frobenius) with F_i = I + G_i = R U: the true strain of the
+    deformation a node went through (H (n, 6) Voigt, accumulated over the re-references)
+    and since its last re-reference. ln U = Q diag(½ ln c_k) Qᵀ from the eigenpairs of
+    C = FᵀF (cyclic Jacobi). A node whose G is not finite gets |H_i|."""
+    n = G.shape[0]
+    for i in prange(n):
+        a = np.empty((3, 3))
+        q = np.zeros((3, 3))
+        finite = True
+        for r in range(3):
+            q[r, r] = 1.0
+            for c in range(3):
+                total = 0.0
+                for k in range(3):
+                    fkr = G[i, k, r] + (1.0 if k == r else 0.0)
+                    fkc = G[i, k, c] + (1.0 if k == c else 0.0)
+                    total += fkr * fkc
+                a[r, c] = total
+                if not np.isfinite(total):
+                    finite = False
+        h00 = H[i, 0]
+        h11 = H[i, 1]
+        h22 = H[i, 2]
+        h12 = H[i, 3]
+        h02 = H[i, 4]
+        h01 = H[i, 5]
+        if finite:
+            for _sweep in range(50):
+                off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+                diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+                if off <= 1e-30 * diag:
+                    break
+                _jacobi_rotate(a, q, 0, 1)
+                _jacobi_rotate(a, q, 0, 2)
+                _jacobi_rotate(a, q, 1, 2)
+            for k in range(3):
+                lk = 0.5 * np.log(max(a[k, k], 1e-300))
+                h00 += lk * q[0, k] * q[0, k]
+                h11 += lk * q[1, k] * q[1, k]
+                h22 += lk * q[2, k] * q[2, k]
+                h12 += lk * q[1, k] * q[2, k]
+                h02 += lk * q[0, k] * q[2, k]
+                h01 += lk * q[0, k] * q[1, k]
+        out[i] = np.sqrt(h00 * h00 + h11 * h11 + h22 * h22
+                         + 2.0 * (h12 * h12 + h02 * h02 + h01 * h01))
+
+
+@njit_parallel
+def support_mean(offsets, indices, weight, share, values, out):
+    """out[i] = (s_i v_i + Σ_j ω'_ij s_j v_j) / (s_i + Σ_j ω'_ij s_j): the mean of ``values``
+    over node i's support (CSR ``offsets``/``indices``, ``weight`` ω'_ij, ``share`` s)."""
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        total = share[i]
+        summed = share[i] * values[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            wk = weight[k] * share[j]
+            total += wk
+            summed += wk * values[j]
+        out[i] = summed / total if total > 0.0 else values[i]

@@ -33,23 +33,29 @@ def exhausted_threshold(params: np.ndarray, material: np.ndarray) -> np.ndarray:
     return params[material, mech.YOUNG] * params[material, mech.YIELD]
 
 
+def _gram(F: np.ndarray) -> np.ndarray:
+    return np.matmul(np.swapaxes(F, 1, 2), F)
+
+
 def hencky_norm(F: np.ndarray) -> np.ndarray:
     """(n,) |ln U| (Frobenius) of F = R U (F (n, 3, 3)): the true strain of the deformation."""
-    stretch2 = np.linalg.eigvalsh(np.einsum("nab,nac->nbc", F, F))
+    stretch2 = np.linalg.eigvalsh(_gram(F))
     return np.sqrt(np.sum((0.5 * np.log(np.maximum(stretch2, 1e-300))) ** 2, axis=1))
 
 
-def _log_stretch(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """ln U and R of F = R U, each (n, 3, 3); 0 and I where F is not finite."""
+def _log_stretch(F: np.ndarray, rotation: bool = False):
+    """ln U of F = R U (n, 3, 3), and R too if ``rotation``; 0 and I where F is not finite."""
     ln_U = np.zeros_like(F)
-    R = np.broadcast_to(np.eye(3), F.shape).copy()
+    R = np.broadcast_to(np.eye(3), F.shape).copy() if rotation else None
     good = np.isfinite(F).all(axis=(1, 2))
     F = F[good]
-    stretch2, Q = np.linalg.eigh(np.einsum("nab,nac->nbc", F, F))
+    stretch2, Q = np.linalg.eigh(_gram(F))
     log = 0.5 * np.log(np.maximum(stretch2, 1e-300))
-    ln_U[good] = np.einsum("nak,nk,nbk->nab", Q, log, Q)
-    inv_U = np.einsum("nak,nk,nbk->nab", Q, np.exp(-log), Q)
-    R[good] = np.einsum("nab,nbc->nac", F, inv_U)
+    Qt = np.swapaxes(Q, 1, 2)
+    ln_U[good] = np.matmul(Q * log[:, None, :], Qt)
+    if not rotation:
+        return ln_U
+    R[good] = np.matmul(F, np.matmul(Q * np.exp(-log)[:, None, :], Qt))
     return ln_U, R
 
 
@@ -71,16 +77,27 @@ def accumulated_drawn_strain(drawn: np.ndarray, F: np.ndarray) -> np.ndarray:
     carried into the new rest frame (exact when the steps share principal axes). A strand
     drawn out in steps adds them up; material bent one way and back (where a sagging strand
     leaves a grip) adds nothing, as a sum of norms |ln U| would."""
-    ln_U, R = _log_stretch(F)
-    return _voigt(np.einsum("nab,nbc,ndc->nad", R, _tensor(drawn) + ln_U, R))
+    ln_U, R = _log_stretch(F, rotation=True)
+    return _voigt(np.matmul(np.matmul(R, _tensor(drawn) + ln_U), np.swapaxes(R, 1, 2)))
 
 
 def local_drawn_strain(world) -> np.ndarray:
     """(n,) each node's own drawn strain |H + ln U|: the true strain of the deformation its
-    body went through, over the re-references (``Nodes.drawn_strain``) and since the last."""
-    ln_U, _ = _log_stretch(np.eye(3) + world.buffers.G)
-    total = _tensor(world.nodes.drawn_strain) + ln_U
-    return np.sqrt(np.einsum("nab,nab->n", total, total))
+    body went through, over the re-references (``Nodes.drawn_strain``) and since the last
+    (a numba kernel: it runs before every fracture update)."""
+    out = np.empty(world.nodes.count)
+    mech.drawn_strain_norms(world.buffers.G, world.nodes.drawn_strain, out)
+    return out
+
+
+def _support_mean(world, values: np.ndarray) -> np.ndarray:
+    """(n,) the mean of ``values`` (n,) over each node's support, weighted by ω'_ij s_j and
+    the node itself by s_i (see ``nonlocal_drawn_strain``)."""
+    nodes, nbr = world.nodes, world.neighborhood
+    out = np.empty(nodes.count)
+    mech.support_mean(nbr.offsets, nbr.indices, nbr.transparency_weight,
+                      nodes.mass * nodes.weight_per_mass, values, out)
+    return out
 
 
 def nonlocal_drawn_strain(world) -> np.ndarray:
@@ -96,15 +113,7 @@ def nonlocal_drawn_strain(world) -> np.ndarray:
     to 1.6 times its length, the material's drawn strain is √1.5 ln 1.6 = 0.58 and the
     median node's 0.6, but a few light nodes had 1.0, and the gum tore at the first of them,
     next to a grip, at 1.7 times its length, instead of where it is drawn thinnest."""
-    nodes, nbr = world.nodes, world.neighborhood
-    local = local_drawn_strain(world)
-    share = nodes.mass * nodes.weight_per_mass
-    source = nbr.sources()
-    weight = nbr.transparency_weight * share[nbr.indices]
-    total = share + np.bincount(source, weights=weight, minlength=nodes.count)
-    summed = share * local + np.bincount(source, weights=weight * local[nbr.indices],
-                                         minlength=nodes.count)
-    return np.divide(summed, total, out=local.copy(), where=total > 0)
+    return _support_mean(world, local_drawn_strain(world))
 
 
 def drawn_past_limit(world, rows: np.ndarray) -> np.ndarray:
