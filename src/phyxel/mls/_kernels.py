@@ -156,9 +156,10 @@ def displacement_gradients(offsets, indices, d, w, u, out_G):
 
 
 @njit_parallel
-def embed_weights(offsets, indices, P, X, h, out_w):
+def embed_weights(offsets, indices, P, X, h, out_w, out_raw):
     """Free-form-deformation weights of points P on nodes X (CSR over points): ω(|P − X_j|/h_j)
-    normalised to sum 1 per point (Müller et al. 2004, §5)."""
+    normalised to sum 1 per point (Müller et al. 2004, §5) in out_w, and before normalising
+    in out_raw."""
     m = offsets.shape[0] - 1
     for p in prange(m):
         total = 0.0
@@ -169,6 +170,7 @@ def embed_weights(offsets, indices, P, X, h, out_w):
             dz = P[p, 2] - X[j, 2]
             wk = weight(np.sqrt(dx * dx + dy * dy + dz * dz) / h[j])
             out_w[k] = wk
+            out_raw[k] = wk
             total += wk
         if total > 0.0:
             for k in range(offsets[p], offsets[p + 1]):

@@ -13,7 +13,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
-from phyxel.mls.weights import weight as weight_function
 
 __all__ = ["Embedding", "build_embedding", "deform", "append_embedding", "point_gradient"]
 
@@ -82,16 +81,14 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
         sources += [pts[pairs["i"]], pts[lonely]]
         targets += [members[pairs["j"]], members[np.asarray(nearest, np.int64)]]
     source, target = np.concatenate(sources), np.concatenate(targets)
-    order = np.lexsort((target, source))
+    order = np.argsort(source * len(rest_position) + target)  # by (point, node); unique
     source, target = source[order], target[order]
     counts = np.bincount(source, minlength=m).astype(np.int64)
     offsets = np.zeros(m + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     indices = target.astype(np.int32)
-    weight = np.empty(len(indices))
-    _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight)
-    raw = weight_function(np.linalg.norm(points[source] - rest_position[indices], axis=1)
-                          / support_radius[indices])
+    weight, raw = np.empty(len(indices)), np.empty(len(indices))
+    _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight, raw)
     single = counts == 1
     weight[offsets[:-1][single]] = 1.0
     raw[offsets[:-1][single]] = np.maximum(raw[offsets[:-1][single]], 1e-12)

@@ -122,21 +122,21 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     X, h = nodes.rest_position, nodes.support_radius
     moved = np.flatnonzero(changed)
     old_source = embedding.source()
-    parts = [old_source[changed[embedding.indices]]]
-    if len(moved):
-        near = cKDTree(X[moved]).sparse_distance_matrix(
-            cKDTree(surfels.rest_position), float(h[moved].max()), output_type="ndarray")
-        parts.append(np.asarray(near["j"], np.int64))
+    own = np.zeros(surfels.count, bool)
     if extra is not None:
-        parts.append(np.asarray(extra, np.int64))
-    rows = np.unique(np.concatenate(parts))
+        own[np.asarray(extra, np.int64)] = True
+    own[old_source[changed[embedding.indices]]] = True
+    rest = np.flatnonzero(~own)  # a re-reference lists all its bodies' surfels: none left
+    if len(moved) and len(rest):
+        near = cKDTree(X[moved]).sparse_distance_matrix(
+            cKDTree(surfels.rest_position[rest]), float(h[moved].max()), output_type="ndarray")
+        own[rest[np.asarray(near["j"], np.int64)]] = True
+    rows = np.flatnonzero(own)
     if len(rows) == 0:
         return
     probe = visibility_points(surfels, rows)
     sub = build_embedding(probe, surfels.body[rows], X, h, nodes.body)
     sub_source = sub.source()
-    own = np.zeros(surfels.count, bool)
-    own[rows] = True
     still = own.copy()
     if extra is not None:
         still[np.asarray(extra, np.int64)] = False  # moved surfels keep nothing
