@@ -38,6 +38,7 @@ import numpy as np
 
 from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.geometry.point_shape import PointSetShape
+from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.ductile import accumulated_drawn_strain, ductile_stage
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import deform, point_gradient
@@ -192,8 +193,6 @@ def _pushed_elastic_strain(F: np.ndarray, elastic: np.ndarray, params: np.ndarra
     crushed to 0.7 of its height at a contact had its vertical stress multiplied by four at
     each re-reference, flowed on at once, and the resting clay lump of
     ``scenes/clay_drop.toml`` re-referenced four times a frame until it broke."""
-    from phyxel.mechanics import _kernels as mech
-
     lam = params[material, mech.LAMBDA][:, None, None]
     mu = params[material, mech.MU][:, None, None]
     eye = np.eye(3)
