@@ -145,6 +145,40 @@ def crease_reach(surfels, neighbors, P, e1, e2, r, sheet, lines, half_size, out_
 # splat setup and binning
 
 
+BOX_GROWTH = 1e-6
+"""Splat boxes bound the ellipse grown by this relative amount (in its axes): a superset of
+the pixels that hit it, whatever the rounding (far below this)."""
+
+
+@njit(inline="always")
+def _image_extent(c, u, v, xmin, xmax, ymin, ymax):
+    """The image-plane extent (z = 1) of the ellipse {c + a u + b v : a² + b² ≤ 1} (camera
+    space, in front of the eye), within the given one (that of its 3D bounding box).
+
+    The ellipse is the image of the unit circle under H = [u v c], so its image is the conic
+    with dual M* = H diag(1, 1, −1) Hᵀ = u uᵀ + v vᵀ − c cᵀ, and the lines x = X tangent to
+    it solve (1, 0, −X) M* (1, 0, −X)ᵀ = 0: M*₂₂ X² − 2 M*₀₂ X + M*₀₀ = 0 (y likewise). The
+    axes are grown by BOX_GROWTH. Tighter than the projected 3D box for tilted splats (about
+    a quarter fewer box pixels on a sphere)."""
+    g = (1.0 + BOX_GROWTH) * (1.0 + BOX_GROWTH)
+    m22 = g * (u[2] * u[2] + v[2] * v[2]) - c[2] * c[2]
+    if not m22 < 0.0:  # the ellipse reaches the eye's plane
+        return xmin, xmax, ymin, ymax
+    m00 = g * (u[0] * u[0] + v[0] * v[0]) - c[0] * c[0]
+    m02 = g * (u[0] * u[2] + v[0] * v[2]) - c[0] * c[2]
+    m11 = g * (u[1] * u[1] + v[1] * v[1]) - c[1] * c[1]
+    m12 = g * (u[1] * u[2] + v[1] * v[2]) - c[1] * c[2]
+    dx = m02 * m02 - m00 * m22
+    dy = m12 * m12 - m11 * m22
+    if not (dx >= 0.0 and dy >= 0.0):
+        return xmin, xmax, ymin, ymax
+    rx = math.sqrt(dx)
+    ry = math.sqrt(dy)
+    # m22 < 0: (m02 + r) / m22 is the smaller root
+    return (max(xmin, (m02 + rx) / m22), min(xmax, (m02 - rx) / m22),
+            max(ymin, (m12 + ry) / m22), min(ymax, (m12 - ry) / m22))
+
+
 @njit_parallel
 def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, height, near,
                  depth_tolerance, cull, out_s, out_box):
@@ -202,6 +236,7 @@ def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, he
             xmax = xhi / zlo if xhi >= 0.0 else xhi / zhi
             ymin = ylo / zhi if ylo >= 0.0 else ylo / zlo
             ymax = yhi / zlo if yhi >= 0.0 else yhi / zhi
+            xmin, xmax, ymin, ymax = _image_extent(c, u, v, xmin, xmax, ymin, ymax)
         else:
             xmin = xlo
             xmax = xhi
@@ -229,15 +264,42 @@ def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, he
 
 
 @njit
-def count_tiles(box, tile, tiles_x, out_count):
-    """out_count[t] = number of splats whose box touches tile t (tiles of tile × tile px)."""
+def count_tiles(box, tile, tiles_x, out_count, out_cost):
+    """out_count[t] = number of splats whose box touches tile t (tiles of tile × tile px);
+    out_cost[t] = an estimate of the work there: per splat, the pixels of its box in the tile
+    and a fixed part per row and per splat."""
     out_count[:] = 0
+    out_cost[:] = 0
     for i in range(box.shape[0]):
         if box[i, 0] > box[i, 1]:
             continue
         for ty in range(box[i, 2] // tile, box[i, 3] // tile + 1):
+            rows = min(box[i, 3], ty * tile + tile - 1) - max(box[i, 2], ty * tile) + 1
             for tx in range(box[i, 0] // tile, box[i, 1] // tile + 1):
+                cols = min(box[i, 1], tx * tile + tile - 1) - max(box[i, 0], tx * tile) + 1
                 out_count[ty * tiles_x + tx] += 1
+                out_cost[ty * tiles_x + tx] += rows * (cols + 4) + 16
+
+
+@njit
+def schedule_tiles(cost, workers, out_schedule):
+    """Share the tiles with cost[t] > 0 among ``workers``, largest first, each to the worker
+    with the least work so far (Graham's LPT rule, within 4/3 of the best split). Row w of
+    out_schedule (workers, ≥ tiles) lists worker w's tiles, then −1."""
+    order = np.argsort(-cost, kind="mergesort")
+    load = np.zeros(workers, np.int64)
+    filled = np.zeros(workers, np.int64)
+    out_schedule[:] = -1
+    for t in order:
+        if cost[t] <= 0:
+            break
+        w = 0
+        for j in range(1, workers):
+            if load[j] < load[w]:
+                w = j
+        out_schedule[w, filled[w]] = t
+        filled[w] += 1
+        load[w] += cost[t]
 
 
 @njit
@@ -253,6 +315,19 @@ def fill_tiles(box, tile, tiles_x, offsets, out_items):
                 t = ty * tiles_x + tx
                 out_items[cursor[t]] = i
                 cursor[t] += 1
+
+
+@njit_parallel
+def fill_depth(tiles, tile, tiles_x, width, height, out_depth):
+    """out_depth = inf in the tiles t with tiles[t] (nothing drawn there)."""
+    for t in prange(tiles.shape[0]):
+        if not tiles[t]:
+            continue
+        tx0 = (t % tiles_x) * tile
+        ty0 = (t // tiles_x) * tile
+        for py in range(ty0, min(ty0 + tile, height)):
+            for px in range(tx0, min(tx0 + tile, width)):
+                out_depth[py, px] = np.inf
 
 
 # ---------------------------------------------------------------------------------------------
@@ -368,9 +443,9 @@ def _row_span(S, i, yi, perspective, pixel, width, lo, hi):
 
 
 @njit_parallel
-def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, perspective,
-                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
-                out_accum, spans=True):
+def splat_tiles(S, box, offsets, items, schedule, tile, tiles_x, width, height, pixel,
+                perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet,
+                out_depth, out_accum, record_index, record_hit, spans=True):
     """Two-pass visibility splatting per tile (Pfister et al. 2000; Zwicker et al. 2001).
 
     Each splat is tested in the pixels of its box, in rows at least SPAN_MIN_WIDTH wide only
@@ -383,57 +458,100 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
     do not blend into each other: they meet at sharp creases (§3.1), and a fracture face just
     under the outer surface, of a crack not yet open, must not show through it.
 
-    out_depth : (H, W) float64, z_min (inf where nothing); out_accum : (H, W, 11) float64,
-    zero on entry, += [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)] (not touched if
-    depth_only, nor in tiles no splat touches: a zeroed buffer the OS maps lazily then costs
-    nothing there)
+    Pass 1 records its hits (splat, pixel, t, a, b) and pass 2 replays them in the same order,
+    instead of intersecting every ray again; a tile with more hits than a worker's record
+    holds intersects again (the sums are the same either way). Pass 2 sums into a tile of its
+    own and writes it out whole.
+
+    schedule : (workers, n) int64, the tiles of each worker, −1 after the last
+    (:func:`schedule_tiles`); only those tiles are written
+    out_depth : (H, W) float64, z_min (inf where no splat hits); out_accum : (H, W, 11)
+    float64, [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)], zero where nothing is hit
+    (not touched if depth_only)
+    record_index, record_hit : (workers, m) int64 and (workers, m, 3) float64, scratch
     """
-    tile_count = offsets.shape[0] - 1
-    for t in prange(tile_count):
-        tx0 = (t % tiles_x) * tile
-        ty0 = (t // tiles_x) * tile
-        tx1 = min(tx0 + tile, width) - 1
-        ty1 = min(ty0 + tile, height) - 1
-        if offsets[t] == offsets[t + 1]:
-            for py in range(ty0, ty1 + 1):
-                for px in range(tx0, tx1 + 1):
-                    out_depth[py, px] = np.inf
-            continue
-        zbuf = np.full((tile, tile), np.inf)
-        front = np.full((tile, tile), -1, np.int64)
-        for q in range(offsets[t], offsets[t + 1]):
-            i = items[q]
-            g = _splat_row(S, i)
-            for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
-                yi = (0.5 * height - py - 0.5) * pixel
-                x0 = max(box[i, 0], tx0)
-                x1 = min(box[i, 1], tx1)
-                if spans and x1 - x0 >= SPAN_MIN_WIDTH:
-                    x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
-                for px in range(x0, x1 + 1):
-                    xi = (px + 0.5 - 0.5 * width) * pixel
-                    if perspective:
-                        z, _, _ = _hit(g, 0.0, 0.0, xi, yi)
+    for w in prange(schedule.shape[0]):
+        zbuf = np.empty((tile, tile))
+        front = np.empty((tile, tile), np.int64)
+        local = np.empty((tile, tile, 0 if depth_only else 11))
+        for s in range(schedule.shape[1]):
+            t = schedule[w, s]
+            if t < 0:
+                break
+            _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel,
+                        perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v,
+                        sheet, out_depth, out_accum, record_index[w], record_hit[w], zbuf,
+                        front, local, spans)
+
+
+@njit
+def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, perspective,
+                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
+                out_accum, record_index, record_hit, zbuf, front, local, spans):
+    """Tile t of :func:`splat_tiles`, with its worker's scratch arrays."""
+    tx0 = (t % tiles_x) * tile
+    ty0 = (t // tiles_x) * tile
+    tx1 = min(tx0 + tile, width) - 1
+    ty1 = min(ty0 + tile, height) - 1
+    zbuf[:] = np.inf
+    front[:] = -1
+    replay = not depth_only
+    capacity = record_index.shape[0]
+    n = 0
+    area = tile * tile
+    for q in range(offsets[t], offsets[t + 1]):
+        i = items[q]
+        g = _splat_row(S, i)
+        for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
+            yi = (0.5 * height - py - 0.5) * pixel
+            x0 = max(box[i, 0], tx0)
+            x1 = min(box[i, 1], tx1)
+            if spans and x1 - x0 >= SPAN_MIN_WIDTH:
+                x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+            for px in range(x0, x1 + 1):
+                xi = (px + 0.5 - 0.5 * width) * pixel
+                if perspective:
+                    z, a, b = _hit(g, 0.0, 0.0, xi, yi)
+                else:
+                    z, a, b = _hit(g, xi, yi, 0.0, 0.0)
+                if not z > 0.0:
+                    continue
+                r = py - ty0
+                c = px - tx0
+                if z < zbuf[r, c]:
+                    zbuf[r, c] = z
+                    front[r, c] = sheet[i]
+                if replay:
+                    if n < capacity:
+                        record_index[n] = i * area + r * tile + c
+                        record_hit[n, 0] = z
+                        record_hit[n, 1] = a
+                        record_hit[n, 2] = b
+                        n += 1
                     else:
-                        z, _, _ = _hit(g, xi, yi, 0.0, 0.0)
-                    if z > 0.0 and z < zbuf[py - ty0, px - tx0]:
-                        zbuf[py - ty0, px - tx0] = z
-                        front[py - ty0, px - tx0] = sheet[i]
-        for py in range(ty0, ty1 + 1):
-            for px in range(tx0, tx1 + 1):
-                out_depth[py, px] = zbuf[py - ty0, px - tx0]
-        if depth_only:
-            continue
+                        replay = False
+    for py in range(ty0, ty1 + 1):
+        for px in range(tx0, tx1 + 1):
+            out_depth[py, px] = zbuf[py - ty0, px - tx0]
+    if depth_only:
+        return
+    local[:] = 0.0
+    if replay:
+        for k in range(n):
+            i = record_index[k] // area
+            p = record_index[k] - i * area
+            r = p // tile
+            c = p - r * tile
+            z = record_hit[k, 0]
+            if z > zbuf[r, c] + S[i, S_EPS] or sheet[i] != front[r, c]:
+                continue
+            _accumulate(local, r, c, record_hit[k, 1], record_hit[k, 2], i, normal, albedo,
+                        fracture, rest, rest_u, rest_v)
+    else:
         for q in range(offsets[t], offsets[t + 1]):
             i = items[q]
             g = _splat_row(S, i)
             eps = S[i, S_EPS]
-            n0, n1, n2 = normal[i, 0], normal[i, 1], normal[i, 2]
-            c0, c1, c2 = albedo[i, 0], albedo[i, 1], albedo[i, 2]
-            r0, r1, r2 = rest[i, 0], rest[i, 1], rest[i, 2]
-            ru0, ru1, ru2 = rest_u[i, 0], rest_u[i, 1], rest_u[i, 2]
-            rv0, rv1, rv2 = rest_v[i, 0], rest_v[i, 1], rest_v[i, 2]
-            f = fracture[i]
             for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
                 yi = (0.5 * height - py - 0.5) * pixel
                 x0 = max(box[i, 0], tx0)
@@ -449,26 +567,33 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
                     if (not z > 0.0 or z > zbuf[py - ty0, px - tx0] + eps
                             or sheet[i] != front[py - ty0, px - tx0]):
                         continue
-                    w = math.exp(-2.0 * (a * a + b * b))
-                    out_accum[py, px, 0] += w
-                    out_accum[py, px, 1] += w * n0
-                    out_accum[py, px, 4] += w * c0
-                    out_accum[py, px, 8] += w * (r0 + a * ru0 + b * rv0)
-                    out_accum[py, px, 2] += w * n1
-                    out_accum[py, px, 5] += w * c1
-                    out_accum[py, px, 9] += w * (r1 + a * ru1 + b * rv1)
-                    out_accum[py, px, 3] += w * n2
-                    out_accum[py, px, 6] += w * c2
-                    out_accum[py, px, 10] += w * (r2 + a * ru2 + b * rv2)
-                    out_accum[py, px, 7] += w * f
+                    _accumulate(local, py - ty0, px - tx0, a, b, i, normal, albedo, fracture,
+                                rest, rest_u, rest_v)
+    for py in range(ty0, ty1 + 1):
+        for px in range(tx0, tx1 + 1):
+            for ch in range(11):
+                out_accum[py, px, ch] = local[py - ty0, px - tx0, ch]
+
+
+@njit(inline="always")
+def _accumulate(local, r, c, a, b, i, normal, albedo, fracture, rest, rest_u, rest_v):
+    """local[r, c] += w × [1, n (3), albedo (3), fracture, R + a R_u + b R_v (3)] of splat i
+    at disc point (a, b), w = exp(−2 (a² + b²))."""
+    w = math.exp(-2.0 * (a * a + b * b))
+    local[r, c, 0] += w
+    for k in range(3):
+        local[r, c, 1 + k] += w * normal[i, k]
+        local[r, c, 4 + k] += w * albedo[i, k]
+        local[r, c, 8 + k] += w * (rest[i, k] + a * rest_u[i, k] + b * rest_v[i, k])
+    local[r, c, 7] += w * fracture[i]
 
 
 @njit_parallel
-def clear_tiles(count, tile, tiles_x, width, height, accum):
-    """Zero the pixels of ``accum`` (H, W, c) in the tiles t with count[t] > 0 (the ones
-    :func:`splat_tiles` wrote), leaving it all zero again."""
-    for t in prange(count.shape[0]):
-        if count[t] == 0:
+def clear_tiles(tiles, tile, tiles_x, width, height, accum):
+    """Zero the pixels of ``accum`` (H, W, c) in the tiles t with tiles[t] (ones a pass wrote
+    and the next one will not)."""
+    for t in prange(tiles.shape[0]):
+        if not tiles[t]:
             continue
         tx0 = (t % tiles_x) * tile
         ty0 = (t // tiles_x) * tile

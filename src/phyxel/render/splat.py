@@ -21,6 +21,7 @@ import math
 import threading
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from phyxel.render import _kernels
@@ -83,15 +84,20 @@ class Look:
     checker: float = 0.03
 
 
+RECORDS = 1 << 15
+"""Hits a splatting worker records per tile for the second pass to replay (1 MB each); a
+tile with more is intersected again."""
+
+
 class SplatBuffers:
     """The arrays of one splatting target (a camera, a shadow map), kept from frame to frame.
 
     Fresh memory costs more than it seems: the OS maps it one page fault at a time on first
     touch, and for a 1280 × 720 × 11 accumulation buffer that was more than splatting 100k
-    surfels. Kept buffers are reused when the sizes match (the per-splat ones grow); the
-    accumulation buffer is zero between uses (the tiles a pass wrote are cleared before the
-    next). The arrays :func:`splat_buffers` returns with ``buffers`` are overwritten by its
-    next call with them.
+    surfels. Kept buffers are reused when the sizes match (the per-splat ones grow). A pass
+    writes the tiles its splats touch; of the others, only those the last pass wrote are
+    reset (depth to inf, the accumulation buffer to zero). The arrays :func:`splat_buffers`
+    returns with ``buffers`` are overwritten by its next call with them.
     """
 
     def __init__(self):
@@ -100,7 +106,10 @@ class SplatBuffers:
         self._items = np.empty(0, np.int64)
         self._depth = np.empty((0, 0))
         self._accum = np.zeros((0, 0, 11))
-        self._written: tuple | None = None  # (count, tiles_x) of the last pass into _accum
+        self._records = (np.empty((0, 0), np.int64), np.empty((0, 0, 3)))
+        # per tile: did the last pass into _depth / _accum write it (None: not known)
+        self._depth_tiles: np.ndarray | None = None
+        self._accum_tiles: np.ndarray | None = None
 
     def per_splat(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Setup table (k, S_COLS) and boxes (k, 4) (contents undefined)."""
@@ -114,24 +123,33 @@ class SplatBuffers:
             self._items = np.empty(n + n // 4, np.int64)
         return self._items[:n]
 
-    def depth(self, height: int, width: int) -> np.ndarray:
+    def records(self, workers: int) -> tuple[np.ndarray, np.ndarray]:
+        """Hit records (workers, RECORDS) int64 and (workers, RECORDS, 3) float64."""
+        if self._records[0].shape != (workers, RECORDS):
+            self._records = (np.empty((workers, RECORDS), np.int64),
+                             np.empty((workers, RECORDS, 3)))
+        return self._records
+
+    def depth(self, height: int, width: int, drawn: np.ndarray) -> np.ndarray:
+        """(H, W), inf outside the tiles with ``drawn`` (which the pass will write)."""
         if self._depth.shape != (height, width):
             self._depth = np.empty((height, width))
+            self._depth_tiles = None
+        stale = ~drawn if self._depth_tiles is None else self._depth_tiles & ~drawn
+        _kernels.fill_depth(stale, TILE, -(-width // TILE), width, height, self._depth)
+        self._depth_tiles = drawn
         return self._depth
 
-    def accum(self, height: int, width: int) -> np.ndarray:
-        """(H, W, 11) zeros."""
+    def accum(self, height: int, width: int, drawn: np.ndarray) -> np.ndarray:
+        """(H, W, 11), zero outside the tiles with ``drawn`` (which the pass will write)."""
         if self._accum.shape != (height, width, 11):
             self._accum = np.zeros((height, width, 11))
-        elif self._written is not None:
-            count, tiles_x = self._written
-            _kernels.clear_tiles(count, TILE, tiles_x, width, height, self._accum)
-        self._written = None
+            self._accum_tiles = None
+        elif self._accum_tiles is not None:
+            _kernels.clear_tiles(self._accum_tiles & ~drawn, TILE, -(-width // TILE), width,
+                                 height, self._accum)
+        self._accum_tiles = drawn
         return self._accum
-
-    def written(self, count: np.ndarray, tiles_x: int) -> None:
-        """The tiles of the accumulation buffer a pass wrote (splat counts per tile)."""
-        self._written = (count, tiles_x)
 
 
 def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only: bool = False,
@@ -159,27 +177,34 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
     tiles_x = -(-width // TILE)
     tiles_y = -(-height // TILE)
     count = np.empty(tiles_x * tiles_y, np.int64)
-    _kernels.count_tiles(box, TILE, tiles_x, count)
+    cost = np.empty(tiles_x * tiles_y, np.int64)
+    _kernels.count_tiles(box, TILE, tiles_x, count, cost)
     offsets = np.zeros(len(count) + 1, np.int64)
     np.cumsum(count, out=offsets[1:])
     items = np.empty(offsets[-1], np.int64) if buffers is None else buffers.tile_items(
         int(offsets[-1]))
     _kernels.fill_tiles(box, TILE, tiles_x, offsets, items)
-    # the kernel adds into the tiles it splats only: a new zeroed buffer (calloc) is then
-    # never touched elsewhere, a kept one needs only those tiles cleared for the next pass
+    drawn = count > 0
+    workers = max(1, min(numba.get_num_threads(), int(drawn.sum())))
+    schedule = np.empty((workers, max(1, int(drawn.sum()))), np.int64)
+    _kernels.schedule_tiles(cost, workers, schedule)
+    # the kernel writes the tiles it splats only: of the others, a new buffer needs depth
+    # inf (a new zeroed accumulation buffer is zero), a kept one what the last pass wrote
     if buffers is None:
         depth = np.empty((height, width))
+        _kernels.fill_depth(~drawn, TILE, tiles_x, width, height, depth)
         accum = np.empty((0, 0, 11)) if depth_only else np.zeros((height, width, 11))
+        records = (np.empty((workers, 0 if depth_only else RECORDS), np.int64),
+                   np.empty((workers, 0 if depth_only else RECORDS, 3)))
     else:
-        depth = buffers.depth(height, width)
-        accum = np.empty((0, 0, 11)) if depth_only else buffers.accum(height, width)
-    _kernels.splat_tiles(table, box, offsets, items, TILE, tiles_x, width, height, view.pixel,
-                         int(view.perspective), depth_only, frame.normal, albedo,
+        depth = buffers.depth(height, width, drawn)
+        accum = np.empty((0, 0, 11)) if depth_only else buffers.accum(height, width, drawn)
+        records = buffers.records(workers)
+    _kernels.splat_tiles(table, box, offsets, items, schedule, TILE, tiles_x, width, height,
+                         view.pixel, int(view.perspective), depth_only, frame.normal, albedo,
                          frame.kind.astype(np.float64), frame.rest_position, frame.rest_axis_u,
                          frame.rest_axis_v, np.ascontiguousarray(frame.sheet, np.int32), depth,
-                         accum)
-    if buffers is not None and not depth_only:
-        buffers.written(count, tiles_x)
+                         accum, records[0], records[1])
     return depth, accum
 
 
