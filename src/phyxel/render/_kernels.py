@@ -468,27 +468,30 @@ def splat_tiles(S, box, offsets, items, schedule, tile, tiles_x, width, height, 
     out_depth : (H, W) float64, z_min (inf where no splat hits); out_accum : (H, W, 11)
     float64, [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)], zero where nothing is hit
     (not touched if depth_only)
-    record_index, record_hit : (workers, m) int64 and (workers, m, 3) float64, scratch
+    record_index, record_hit : (workers, m, 2) int64 and (workers, m, 3) float64, scratch
     """
+    rows = out_accum.reshape((out_accum.shape[0], out_accum.shape[1] * out_accum.shape[2]))
     for w in prange(schedule.shape[0]):
-        zbuf = np.empty((tile, tile))
-        front = np.empty((tile, tile), np.int64)
-        local = np.empty((tile, tile, 0 if depth_only else 11))
+        zbuf = np.empty(tile * tile)
+        front = np.empty(tile * tile, np.int64)
+        local = np.empty(0 if depth_only else tile * tile * 11)
         for s in range(schedule.shape[1]):
             t = schedule[w, s]
             if t < 0:
                 break
             _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel,
                         perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v,
-                        sheet, out_depth, out_accum, record_index[w], record_hit[w], zbuf,
-                        front, local, spans)
+                        sheet, out_depth, rows, record_index[w], record_hit[w], zbuf, front,
+                        local, spans)
 
 
 @njit
 def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, perspective,
                 depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
-                out_accum, record_index, record_hit, zbuf, front, local, spans):
-    """Tile t of :func:`splat_tiles`, with its worker's scratch arrays."""
+                out_rows, record_index, record_hit, zbuf, front, local, spans):
+    """Tile t of :func:`splat_tiles`, with its worker's scratch arrays (zbuf, front: the
+    tile's pixels p = r × tile + c; local: 11 sums per pixel); out_rows: the accumulation
+    buffer as (H, W × 11)."""
     tx0 = (t % tiles_x) * tile
     ty0 = (t // tiles_x) * tile
     tx1 = min(tx0 + tile, width) - 1
@@ -498,7 +501,6 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
     replay = not depth_only
     capacity = record_index.shape[0]
     n = 0
-    area = tile * tile
     for q in range(offsets[t], offsets[t + 1]):
         i = items[q]
         g = _splat_row(S, i)
@@ -508,6 +510,7 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
             x1 = min(box[i, 1], tx1)
             if spans and x1 - x0 >= SPAN_MIN_WIDTH:
                 x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+            base = (py - ty0) * tile - tx0
             for px in range(x0, x1 + 1):
                 xi = (px + 0.5 - 0.5 * width) * pixel
                 if perspective:
@@ -516,14 +519,14 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
                     z, a, b = _hit(g, xi, yi, 0.0, 0.0)
                 if not z > 0.0:
                     continue
-                r = py - ty0
-                c = px - tx0
-                if z < zbuf[r, c]:
-                    zbuf[r, c] = z
-                    front[r, c] = sheet[i]
+                p = base + px
+                if z < zbuf[p]:
+                    zbuf[p] = z
+                    front[p] = sheet[i]
                 if replay:
                     if n < capacity:
-                        record_index[n] = i * area + r * tile + c
+                        record_index[n, 0] = i
+                        record_index[n, 1] = p
                         record_hit[n, 0] = z
                         record_hit[n, 1] = a
                         record_hit[n, 2] = b
@@ -531,21 +534,19 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
                     else:
                         replay = False
     for py in range(ty0, ty1 + 1):
+        base = (py - ty0) * tile - tx0
         for px in range(tx0, tx1 + 1):
-            out_depth[py, px] = zbuf[py - ty0, px - tx0]
+            out_depth[py, px] = zbuf[base + px]
     if depth_only:
         return
     local[:] = 0.0
     if replay:
         for k in range(n):
-            i = record_index[k] // area
-            p = record_index[k] - i * area
-            r = p // tile
-            c = p - r * tile
-            z = record_hit[k, 0]
-            if z > zbuf[r, c] + S[i, S_EPS] or sheet[i] != front[r, c]:
+            i = record_index[k, 0]
+            p = record_index[k, 1]
+            if record_hit[k, 0] > zbuf[p] + S[i, S_EPS] or sheet[i] != front[p]:
                 continue
-            _accumulate(local, r, c, record_hit[k, 1], record_hit[k, 2], i, normal, albedo,
+            _accumulate(local, 11 * p, record_hit[k, 1], record_hit[k, 2], i, normal, albedo,
                         fracture, rest, rest_u, rest_v)
     else:
         for q in range(offsets[t], offsets[t + 1]):
@@ -558,34 +559,35 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
                 x1 = min(box[i, 1], tx1)
                 if spans and x1 - x0 >= SPAN_MIN_WIDTH:
                     x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+                base = (py - ty0) * tile - tx0
                 for px in range(x0, x1 + 1):
                     xi = (px + 0.5 - 0.5 * width) * pixel
                     if perspective:
                         z, a, b = _hit(g, 0.0, 0.0, xi, yi)
                     else:
                         z, a, b = _hit(g, xi, yi, 0.0, 0.0)
-                    if (not z > 0.0 or z > zbuf[py - ty0, px - tx0] + eps
-                            or sheet[i] != front[py - ty0, px - tx0]):
+                    p = base + px
+                    if not z > 0.0 or z > zbuf[p] + eps or sheet[i] != front[p]:
                         continue
-                    _accumulate(local, py - ty0, px - tx0, a, b, i, normal, albedo, fracture,
-                                rest, rest_u, rest_v)
-    for py in range(ty0, ty1 + 1):
-        for px in range(tx0, tx1 + 1):
-            for ch in range(11):
-                out_accum[py, px, ch] = local[py - ty0, px - tx0, ch]
+                    _accumulate(local, 11 * p, a, b, i, normal, albedo, fracture, rest,
+                                rest_u, rest_v)
+    span = 11 * (tx1 - tx0 + 1)
+    for py in range(ty0, ty1 + 1):  # slices: a plain copy (indices are not wrapped)
+        src = 11 * tile * (py - ty0)
+        out_rows[py, 11 * tx0:11 * tx0 + span] = local[src:src + span]
 
 
 @njit(inline="always")
-def _accumulate(local, r, c, a, b, i, normal, albedo, fracture, rest, rest_u, rest_v):
-    """local[r, c] += w × [1, n (3), albedo (3), fracture, R + a R_u + b R_v (3)] of splat i
-    at disc point (a, b), w = exp(−2 (a² + b²))."""
+def _accumulate(local, at, a, b, i, normal, albedo, fracture, rest, rest_u, rest_v):
+    """local[at : at + 11] += w × [1, n (3), albedo (3), fracture, R + a R_u + b R_v (3)] of
+    splat i at disc point (a, b), w = exp(−2 (a² + b²))."""
     w = math.exp(-2.0 * (a * a + b * b))
-    local[r, c, 0] += w
+    local[at] += w
     for k in range(3):
-        local[r, c, 1 + k] += w * normal[i, k]
-        local[r, c, 4 + k] += w * albedo[i, k]
-        local[r, c, 8 + k] += w * (rest[i, k] + a * rest_u[i, k] + b * rest_v[i, k])
-    local[r, c, 7] += w * fracture[i]
+        local[at + 1 + k] += w * normal[i, k]
+        local[at + 4 + k] += w * albedo[i, k]
+        local[at + 8 + k] += w * (rest[i, k] + a * rest_u[i, k] + b * rest_v[i, k])
+    local[at + 7] += w * fracture[i]
 
 
 @njit_parallel

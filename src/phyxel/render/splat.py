@@ -106,7 +106,7 @@ class SplatBuffers:
         self._items = np.empty(0, np.int64)
         self._depth = np.empty((0, 0))
         self._accum = np.zeros((0, 0, 11))
-        self._records = (np.empty((0, 0), np.int64), np.empty((0, 0, 3)))
+        self._records = (np.empty((0, 0, 2), np.int64), np.empty((0, 0, 3)))
         # per tile: did the last pass into _depth / _accum write it (None: not known)
         self._depth_tiles: np.ndarray | None = None
         self._accum_tiles: np.ndarray | None = None
@@ -124,9 +124,9 @@ class SplatBuffers:
         return self._items[:n]
 
     def records(self, workers: int) -> tuple[np.ndarray, np.ndarray]:
-        """Hit records (workers, RECORDS) int64 and (workers, RECORDS, 3) float64."""
-        if self._records[0].shape != (workers, RECORDS):
-            self._records = (np.empty((workers, RECORDS), np.int64),
+        """Hit records (workers, RECORDS, 2) int64 and (workers, RECORDS, 3) float64."""
+        if self._records[0].shape != (workers, RECORDS, 2):
+            self._records = (np.empty((workers, RECORDS, 2), np.int64),
                              np.empty((workers, RECORDS, 3)))
         return self._records
 
@@ -194,7 +194,7 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
         depth = np.empty((height, width))
         _kernels.fill_depth(~drawn, TILE, tiles_x, width, height, depth)
         accum = np.empty((0, 0, 11)) if depth_only else np.zeros((height, width, 11))
-        records = (np.empty((workers, 0 if depth_only else RECORDS), np.int64),
+        records = (np.empty((workers, 0 if depth_only else RECORDS, 2), np.int64),
                    np.empty((workers, 0 if depth_only else RECORDS, 3)))
     else:
         depth = buffers.depth(height, width, drawn)
