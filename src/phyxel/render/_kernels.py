@@ -179,6 +179,23 @@ def _image_extent(c, u, v, xmin, xmax, ymin, ymax):
             max(ymin, (m12 + ry) / m22), min(ymax, (m12 - ry) / m22))
 
 
+@njit(inline="always")
+def _rotate(basis, a, b, c):
+    """basis @ (a, b, c) as a tuple."""
+    return (basis[0, 0] * a + basis[0, 1] * b + basis[0, 2] * c,
+            basis[1, 0] * a + basis[1, 1] * b + basis[1, 2] * c,
+            basis[2, 0] * a + basis[2, 1] * b + basis[2, 2] * c)
+
+
+@njit
+def max_norm(a):
+    """max_k |a_k| of rows (k, 3) (0 when k = 0)."""
+    top = 0.0
+    for k in range(a.shape[0]):
+        top = max(top, a[k, 0] * a[k, 0] + a[k, 1] * a[k, 1] + a[k, 2] * a[k, 2])
+    return math.sqrt(top)
+
+
 @njit_parallel
 def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, height, near,
                  depth_tolerance, cull, out_s, out_box):
@@ -197,16 +214,11 @@ def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, he
         out_box[i, 1] = 0
         out_box[i, 2] = 1
         out_box[i, 3] = 0
-        c = np.empty(3)
-        nn = np.empty(3)
-        u = np.empty(3)
-        v = np.empty(3)
-        for r in range(3):
-            c[r] = (basis[r, 0] * (x[i, 0] - origin[0]) + basis[r, 1] * (x[i, 1] - origin[1])
-                    + basis[r, 2] * (x[i, 2] - origin[2]))
-            nn[r] = basis[r, 0] * n[i, 0] + basis[r, 1] * n[i, 1] + basis[r, 2] * n[i, 2]
-            u[r] = basis[r, 0] * U[i, 0] + basis[r, 1] * U[i, 1] + basis[r, 2] * U[i, 2]
-            v[r] = basis[r, 0] * V[i, 0] + basis[r, 1] * V[i, 1] + basis[r, 2] * V[i, 2]
+        # camera space, as tuples (no arrays allocated per splat)
+        c = _rotate(basis, x[i, 0] - origin[0], x[i, 1] - origin[1], x[i, 2] - origin[2])
+        nn = _rotate(basis, n[i, 0], n[i, 1], n[i, 2])
+        u = _rotate(basis, U[i, 0], U[i, 1], U[i, 2])
+        v = _rotate(basis, V[i, 0], V[i, 1], V[i, 2])
         # facing: the view direction towards the splat against its normal
         if perspective:
             facing = nn[0] * c[0] + nn[1] * c[1] + nn[2] * c[2]
@@ -317,10 +329,12 @@ def fill_tiles(box, tile, tiles_x, offsets, out_items):
                 cursor[t] += 1
 
 
-@njit_parallel
+@njit
 def fill_depth(tiles, tile, tiles_x, width, height, out_depth):
-    """out_depth = inf in the tiles t with tiles[t] (nothing drawn there)."""
-    for t in prange(tiles.shape[0]):
+    """out_depth = inf in the tiles t with tiles[t] (nothing drawn there). Serial: it is
+    memory-bound, mostly has little to do, and a parallel region more per pass costs its
+    threads a meeting each, which on a busy machine is the expensive part."""
+    for t in range(tiles.shape[0]):
         if not tiles[t]:
             continue
         tx0 = (t % tiles_x) * tile
@@ -590,11 +604,11 @@ def _accumulate(local, at, a, b, i, normal, albedo, fracture, rest, rest_u, rest
     local[at + 7] += w * fracture[i]
 
 
-@njit_parallel
+@njit
 def clear_tiles(tiles, tile, tiles_x, width, height, accum):
     """Zero the pixels of ``accum`` (H, W, c) in the tiles t with tiles[t] (ones a pass wrote
-    and the next one will not)."""
-    for t in prange(tiles.shape[0]):
+    and the next one will not); serial like :func:`fill_depth`."""
+    for t in range(tiles.shape[0]):
         if not tiles[t]:
             continue
         tx0 = (t % tiles_x) * tile

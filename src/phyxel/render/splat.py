@@ -168,7 +168,7 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
         box = np.empty((k, 4), np.int64)
     else:
         table, box = buffers.per_splat(k)
-    extent = float(np.linalg.norm(frame.axis_u, axis=1).max(initial=0.0))
+    extent = _kernels.max_norm(frame.axis_u)
     near = 1e-6 * max(extent, 1e-9)
     _kernels.setup_splats(frame.position, frame.normal, frame.axis_u, frame.axis_v,
                           np.ascontiguousarray(frame.clip, np.float64), view.basis,
