@@ -25,6 +25,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import perlin
@@ -294,27 +297,6 @@ def count_tiles(box, tile, tiles_x, out_count, out_cost):
 
 
 @njit
-def schedule_tiles(cost, workers, out_schedule):
-    """Share the tiles with cost[t] > 0 among ``workers``, largest first, each to the worker
-    with the least work so far (Graham's LPT rule, within 4/3 of the best split). Row w of
-    out_schedule (workers, ≥ tiles) lists worker w's tiles, then −1."""
-    order = np.argsort(-cost, kind="mergesort")
-    load = np.zeros(workers, np.int64)
-    filled = np.zeros(workers, np.int64)
-    out_schedule[:] = -1
-    for t in order:
-        if cost[t] <= 0:
-            break
-        w = 0
-        for j in range(1, workers):
-            if load[j] < load[w]:
-                w = j
-        out_schedule[w, filled[w]] = t
-        filled[w] += 1
-        load[w] += cost[t]
-
-
-@njit
 def fill_tiles(box, tile, tiles_x, offsets, out_items):
     """CSR lists of splat indices per tile, in increasing splat order (so results do not
     depend on threads)."""
@@ -346,6 +328,24 @@ def fill_depth(tiles, tile, tiles_x, width, height, out_depth):
 
 # ---------------------------------------------------------------------------------------------
 # splatting
+
+
+@intrinsic
+def _fetch_add(typingctx, array, index, value):
+    """array[index] += value atomically (int64 array); returns the value before."""
+    if not (isinstance(array, types.Array) and array.dtype == types.int64
+            and isinstance(index, types.Integer) and isinstance(value, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array_type, index_type, value_type = signature.args
+        target = context.make_array(array_type)(context, builder, args[0])
+        at = context.cast(builder, args[1], index_type, types.intp)
+        pointer = cgutils.get_item_pointer(context, builder, array_type, target, [at])
+        amount = context.cast(builder, args[2], value_type, types.int64)
+        return builder.atomic_rmw("add", pointer, amount, "monotonic")
+
+    return types.int64(array, index, value), codegen
 
 
 @njit(inline="always")
@@ -457,7 +457,7 @@ def _row_span(S, i, yi, perspective, pixel, width, lo, hi):
 
 
 @njit_parallel
-def splat_tiles(S, box, offsets, items, schedule, tile, tiles_x, width, height, pixel,
+def splat_tiles(S, box, offsets, items, order, tile, tiles_x, width, height, pixel,
                 perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet,
                 out_depth, out_accum, record_index, record_hit, spans=True):
     """Two-pass visibility splatting per tile (Pfister et al. 2000; Zwicker et al. 2001).
@@ -477,22 +477,28 @@ def splat_tiles(S, box, offsets, items, schedule, tile, tiles_x, width, height, 
     holds intersects again (the sums are the same either way). Pass 2 sums into a tile of its
     own and writes it out whole.
 
-    schedule : (workers, n) int64, the tiles of each worker, −1 after the last
-    (:func:`schedule_tiles`); only those tiles are written
+    order : (n,) int64, the tiles to splat, dearest first (by the cost of
+    :func:`count_tiles`); only those are written. Each worker takes the next tile left when it
+    is done with one (an atomic counter), so on a busy machine, where a thread may wait for a
+    core for milliseconds, the others do its share. Largest first, that is Graham's LPT rule
+    (within 4/3 of the best split when the costs are right).
     out_depth : (H, W) float64, z_min (inf where no splat hits); out_accum : (H, W, 11)
     float64, [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)], zero where nothing is hit
     (not touched if depth_only)
-    record_index, record_hit : (workers, m, 2) int64 and (workers, m, 3) float64, scratch
+    record_index, record_hit : (workers, m, 2) int64 and (workers, m, 3) float64, scratch of
+    each worker (one per thread)
     """
     rows = out_accum.reshape((out_accum.shape[0], out_accum.shape[1] * out_accum.shape[2]))
-    for w in prange(schedule.shape[0]):
+    taken = np.zeros(1, np.int64)
+    for w in prange(record_index.shape[0]):
         zbuf = np.empty(tile * tile)
         front = np.empty(tile * tile, np.int64)
         local = np.empty(0 if depth_only else tile * tile * 11)
-        for s in range(schedule.shape[1]):
-            t = schedule[w, s]
-            if t < 0:
+        while True:
+            s = _fetch_add(taken, 0, 1)
+            if s >= order.shape[0]:
                 break
+            t = order[s]
             _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel,
                         perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v,
                         sheet, out_depth, rows, record_index[w], record_hit[w], zbuf, front,

@@ -185,9 +185,8 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
         int(offsets[-1]))
     _kernels.fill_tiles(box, TILE, tiles_x, offsets, items)
     drawn = count > 0
-    workers = max(1, min(numba.get_num_threads(), int(drawn.sum())))
-    schedule = np.empty((workers, max(1, int(drawn.sum()))), np.int64)
-    _kernels.schedule_tiles(cost, workers, schedule)
+    order = np.argsort(-cost, kind="stable")[:int(drawn.sum())]
+    workers = max(1, min(numba.get_num_threads(), len(order)))
     # the kernel writes the tiles it splats only: of the others, a new buffer needs depth
     # inf (a new zeroed accumulation buffer is zero), a kept one what the last pass wrote
     if buffers is None:
@@ -200,7 +199,7 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
         depth = buffers.depth(height, width, drawn)
         accum = np.empty((0, 0, 11)) if depth_only else buffers.accum(height, width, drawn)
         records = buffers.records(workers)
-    _kernels.splat_tiles(table, box, offsets, items, schedule, TILE, tiles_x, width, height,
+    _kernels.splat_tiles(table, box, offsets, items, order, TILE, tiles_x, width, height,
                          view.pixel, int(view.perspective), depth_only, frame.normal, albedo,
                          frame.kind.astype(np.float64), frame.rest_position, frame.rest_axis_u,
                          frame.rest_axis_v, np.ascontiguousarray(frame.sheet, np.int32), depth,
