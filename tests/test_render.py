@@ -400,3 +400,50 @@ def test_kept_buffers_give_the_images_of_new_ones():
         depth, accum = splat_buffers(frame, _albedo(frame), view, buffers=splats)
         new_depth, new_accum = splat_buffers(frame, _albedo(frame), view)
         assert np.array_equal(depth, new_depth) and np.array_equal(accum, new_accum)
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.5, 1.1])
+def test_splat_boxes_are_the_extent_of_the_projected_ellipse(tilt):
+    """A disc of radius r on the optical axis at depth z, tilted by θ about the vertical,
+    projects to x from −r cos θ / (z − r sin θ) to r cos θ / (z + r sin θ) and |y| ≤
+    r / sqrt(z² − r² sin² θ) on the image plane (the tangent lines of its image conic): its
+    box is exactly the pixels whose centres lie in that range, not the larger projection of
+    its 3D bounding box."""
+    view = View.look_at([0.1, 0.2, 0.3], [0.5, 0.1, 1.4], 45.0, 400, 300)
+    r, z = 0.083, 0.9
+    u = r * np.array([math.cos(tilt), 0.0, math.sin(tilt)])     # camera space
+    v = r * np.array([0.0, 1.0, 0.0])
+    n = np.array([math.sin(tilt), 0.0, -math.cos(tilt)])        # facing the eye
+    to_world = view.basis.T
+    frame = SplatFrame.undeformed((view.origin + to_world @ [0.0, 0.0, z])[None],
+                                  (to_world @ n)[None], r)
+    frame.axis_u[0], frame.axis_v[0] = to_world @ u, to_world @ v
+    table = np.empty((1, _kernels.S_COLS))
+    box = np.empty((1, 4), np.int64)
+    _kernels.setup_splats(frame.position, frame.normal, frame.axis_u, frame.axis_v,
+                          frame.clip, view.basis, view.origin, view.pixel, 1, view.width,
+                          view.height, 1e-9, 1.0, 1, table, box)
+    s = r * math.sin(tilt)
+    x_lo, x_hi = -r * math.cos(tilt) / (z - s), r * math.cos(tilt) / (z + s)
+    y_hi = r / math.sqrt(z * z - s * s)
+    column = lambda x: x / view.pixel + 0.5 * view.width - 0.5    # noqa: E731
+    row = lambda y: 0.5 * view.height - 0.5 - y / view.pixel      # noqa: E731
+    expected = [math.ceil(column(x_lo)), math.floor(column(x_hi)),
+                math.ceil(row(y_hi)), math.floor(row(-y_hi))]
+    assert box[0].tolist() == expected
+
+
+def test_hits_beyond_the_record_are_intersected_again(monkeypatch):
+    """Pass 2 replays the hits pass 1 recorded; a tile with more hits than a worker records
+    intersects its rays again, with the same sums, bit for bit."""
+    from phyxel.render import splat
+
+    frame, _ = _sampled(BoxShape([0.3, 0.2, 0.25]), 3000, offset=(0.0, 0.2, 0.0))
+    frame.kind[::3] = 1
+    view = View.look_at([0.5, 0.6, 0.9], [0.0, 0.1, 0.0], 40.0, 192, 144)
+    replayed = splat_buffers(frame, _albedo(frame), view)
+    for capacity in (0, 100):
+        monkeypatch.setattr(splat, "RECORDS", capacity)
+        again = splat_buffers(frame, _albedo(frame), view)
+        assert np.array_equal(replayed[0], again[0]) and np.array_equal(replayed[1], again[1])
+    assert np.count_nonzero(replayed[1][..., 0]) > 3000   # tiles of far more than 100 hits
