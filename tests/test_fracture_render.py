@@ -194,3 +194,42 @@ def test_a_face_just_under_the_outer_surface_does_not_show_through_it():
     assert covered.sum() > 5000
     assert np.all(accum[..., 7][covered] == 0.0), \
         f"{np.sum(accum[..., 7][covered] > 0)} pixels show the hidden face"
+
+
+@pytest.mark.parametrize("gap", [2.2, 2.8])
+def test_a_face_stopping_short_of_a_side_does_not_stick_out_of_the_corner(gap):
+    """A crack face x = 0.02 that reaches the top face of a box and ends ``gap`` radii short
+    of its +z side, as faces grown from crack nodes do: its splats by the top are clipped
+    there and grow (up to 3 radii) towards +z where no neighbour bounds them, so they must
+    be clipped by the side too. Every kept point of every fracture splat lies inside the
+    box to 1% of its radius."""
+    from phyxel.geometry import BoxShape
+    from phyxel.render import SplatFrame
+    from phyxel.sampling.surface import sample_surface
+
+    size = np.array([0.3, 0.2, 0.25])
+    half = 0.5 * size
+    surface = sample_surface(BoxShape(size.tolist()), 4000, np.random.default_rng(1))
+    creases = {s.index: tuple(s.creases) for s in surface.sheets}
+    spacing, r = 0.008, 0.0075
+    y, z = np.meshgrid(np.arange(-half[1] + 0.5 * spacing, half[1], spacing),
+                       np.arange(-half[2] + 0.5 * spacing, half[2], spacing))
+    short = z.ravel() <= half[2] - gap * r
+    face = np.stack([np.full(short.sum(), 0.02), y.ravel()[short], z.ravel()[short]], axis=1)
+    crack = len(surface.sheets)
+    creases[crack] = tuple(range(crack))
+    count = len(surface.position)
+    frame = SplatFrame.undeformed(
+        np.concatenate([surface.position, face]),
+        np.concatenate([surface.normal, np.tile([1.0, 0.0, 0.0], (len(face), 1))]),
+        np.concatenate([surface.radius, np.full(len(face), r)]),
+        np.concatenate([surface.sheet, np.full(len(face), crack)]),
+        np.concatenate([np.zeros(count, np.int8), np.ones(len(face), np.int8)]), creases)
+    rows = np.flatnonzero(frame.kind == 1)
+    points, kept = _disc_points(frame, rows)
+    q = np.abs(points) - half                      # the box's signed distance
+    distance = np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
+    outside = np.where(kept, distance, -np.inf).max(axis=1) / frame.radius[rows]
+    assert np.all(outside <= 0.01), (
+        f"{np.sum(outside > 0.01)} fracture splats reach up to {outside.max():.2f} radii "
+        "outside the box")

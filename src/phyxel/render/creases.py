@@ -5,7 +5,8 @@ surface sheets, and resolve them at render time with the CSG splat clipping of W
 2004: a surfel that reaches across a crease is cut by the local tangent plane of the other
 sheet. Here, for each surfel i of sheet s and each sheet t that creases with s:
 
-1. the nearest surfel j of t within ``SEARCH × r_i`` gives the plane (P_j, n_j) of t;
+1. the nearest surfel j of t within ``SEARCH × r_i`` (the reach of a grown disc) gives the
+   plane (P_j, n_j) of t;
 2. the kept side is the inside of the solid: behind n_j at a convex crease, in front of it at a
    concave one. Where a fracture face meets another sheet the crease is always convex: the
    crack cuts the solid, locally a half-space, into two wedges of less than 180° each. Between
@@ -50,9 +51,6 @@ MAX_LINES = 2
 NO_LINE = (0.0, 0.0, 1.0)
 """An unused line: 0·a + 0·b ≤ 1 holds on the whole disc."""
 
-SEARCH = 2.5
-"""Surfels of a creasing sheet are looked for within this × the surfel radius."""
-
 NEIGHBORS = 16
 """Nearest surfels of its own sheet that bound a clipped surfel's Voronoi cell."""
 
@@ -61,6 +59,14 @@ MARGIN = 1.05
 
 MAX_GROWTH = 3.0
 """A clipped surfel's radius grows at most by this factor."""
+
+SEARCH = MARGIN * MAX_GROWTH
+"""Surfels of a creasing sheet are looked for within this × the surfel radius: as far as a
+grown disc may reach, since a sheet whose plane it crosses must clip it. (At 2.5 a fracture
+splat clipped by the top face of a box grew past a side face 2.5–3 radii away that it had not
+looked for, and stuck out of the corner; its plane within 2.95 radii, as 5% of a radius out
+needs, has its nearest surfel within √(2.95² + 1) < 3.15 radii when sheets are covered to a
+radius.)"""
 
 
 def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
