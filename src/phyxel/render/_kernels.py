@@ -375,6 +375,23 @@ def _hit(g, ox, oy, dx, dy):
 
 
 @njit(inline="always")
+def _hit_test(g, ox, oy, dx, dy):
+    """:func:`_hit` without branches, for loops the compiler can vectorise: (t, hit), with t
+    computed as there and hit whether :func:`_hit` returns it (t > 0) rather than a miss."""
+    nx, ny, nz, cx, cy, cz, u0, u1, u2, v0, v1, v2, l0, l1, l2, l3, l4, l5 = g
+    denom = nx * dx + ny * dy + nz
+    t = (nx * (cx - ox) + ny * (cy - oy) + nz * cz) / denom
+    rx = ox + t * dx - cx
+    ry = oy + t * dy - cy
+    rz = t - cz
+    a = rx * u0 + ry * u1 + rz * u2
+    b = rx * v0 + ry * v1 + rz * v2
+    hit = ((denom != 0.0) & (t > 0.0) & (not a * a + b * b > 1.0)
+           & (not l0 * a + l1 * b > l2) & (not l3 * a + l4 * b > l5))
+    return t, hit
+
+
+@njit(inline="always")
 def _splat_row(S, i):
     """Splat i's setup row as a tuple of scalars (held in registers across its pixels)."""
     return (S[i, S_N], S[i, S_N + 1], S[i, S_N + 2], S[i, S_C], S[i, S_C + 1], S[i, S_C + 2],
@@ -518,7 +535,32 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
     ty1 = min(ty0 + tile, height) - 1
     zbuf[:] = np.inf
     front[:] = -1
-    replay = not depth_only
+    if depth_only:  # the nearest depth only: a loop without branches
+        for q in range(offsets[t], offsets[t + 1]):
+            i = items[q]
+            g = _splat_row(S, i)
+            for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
+                yi = (0.5 * height - py - 0.5) * pixel
+                x0 = max(box[i, 0], tx0)
+                x1 = min(box[i, 1], tx1)
+                if spans and x1 - x0 >= SPAN_MIN_WIDTH:
+                    x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+                # a slice indexed from 0: no wrap-around of negative indices to vectorise
+                row = zbuf[(py - ty0) * tile + x0 - tx0:(py - ty0) * tile + x1 + 1 - tx0]
+                for j in range(x1 - x0 + 1):
+                    xi = (x0 + j + 0.5 - 0.5 * width) * pixel
+                    if perspective:
+                        z, hit = _hit_test(g, 0.0, 0.0, xi, yi)
+                    else:
+                        z, hit = _hit_test(g, xi, yi, 0.0, 0.0)
+                    near = row[j]
+                    row[j] = z if hit & (z < near) else near
+        for py in range(ty0, ty1 + 1):
+            base = (py - ty0) * tile - tx0
+            for px in range(tx0, tx1 + 1):
+                out_depth[py, px] = zbuf[base + px]
+        return
+    replay = True
     capacity = record_index.shape[0]
     n = 0
     for q in range(offsets[t], offsets[t + 1]):
@@ -557,8 +599,6 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
         base = (py - ty0) * tile - tx0
         for px in range(tx0, tx1 + 1):
             out_depth[py, px] = zbuf[base + px]
-    if depth_only:
-        return
     local[:] = 0.0
     if replay:
         for k in range(n):
