@@ -376,8 +376,8 @@ def _hit(g, ox, oy, dx, dy):
 
 @njit(inline="always")
 def _hit_test(g, ox, oy, dx, dy):
-    """:func:`_hit` without branches, for loops the compiler can vectorise: (t, hit), with t
-    computed as there and hit whether :func:`_hit` returns it (t > 0) rather than a miss."""
+    """:func:`_hit` without branches, for loops the compiler can vectorise: (t, a, b, hit),
+    computed as there, hit whether :func:`_hit` returns them (t > 0) rather than a miss."""
     nx, ny, nz, cx, cy, cz, u0, u1, u2, v0, v1, v2, l0, l1, l2, l3, l4, l5 = g
     denom = nx * dx + ny * dy + nz
     t = (nx * (cx - ox) + ny * (cy - oy) + nz * cz) / denom
@@ -388,7 +388,7 @@ def _hit_test(g, ox, oy, dx, dy):
     b = rx * v0 + ry * v1 + rz * v2
     hit = ((denom != 0.0) & (t > 0.0) & (not a * a + b * b > 1.0)
            & (not l0 * a + l1 * b > l2) & (not l3 * a + l4 * b > l5))
-    return t, hit
+    return t, a, b, hit
 
 
 @njit(inline="always")
@@ -511,6 +511,8 @@ def splat_tiles(S, box, offsets, items, order, tile, tiles_x, width, height, pix
         zbuf = np.empty(tile * tile)
         front = np.empty(tile * tile, np.int64)
         local = np.empty(0 if depth_only else tile * tile * 11)
+        line = np.empty((3, tile))
+        line_hit = np.empty(tile, np.bool_)
         while True:
             s = _fetch_add(taken, 0, 1)
             if s >= order.shape[0]:
@@ -519,16 +521,17 @@ def splat_tiles(S, box, offsets, items, order, tile, tiles_x, width, height, pix
             _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel,
                         perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v,
                         sheet, out_depth, rows, record_index[w], record_hit[w], zbuf, front,
-                        local, spans)
+                        local, line[0], line[1], line[2], line_hit, spans)
 
 
 @njit
 def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, perspective,
                 depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
-                out_rows, record_index, record_hit, zbuf, front, local, spans):
+                out_rows, record_index, record_hit, zbuf, front, local, line_t, line_a, line_b,
+                line_hit, spans):
     """Tile t of :func:`splat_tiles`, with its worker's scratch arrays (zbuf, front: the
-    tile's pixels p = r × tile + c; local: 11 sums per pixel); out_rows: the accumulation
-    buffer as (H, W × 11)."""
+    tile's pixels p = r × tile + c; local: 11 sums per pixel; line_*: the hits along a row);
+    out_rows: the accumulation buffer as (H, W × 11)."""
     tx0 = (t % tiles_x) * tile
     ty0 = (t // tiles_x) * tile
     tx1 = min(tx0 + tile, width) - 1
@@ -550,9 +553,9 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
                 for j in range(x1 - x0 + 1):
                     xi = (x0 + j + 0.5 - 0.5 * width) * pixel
                     if perspective:
-                        z, hit = _hit_test(g, 0.0, 0.0, xi, yi)
+                        z, _, _, hit = _hit_test(g, 0.0, 0.0, xi, yi)
                     else:
-                        z, hit = _hit_test(g, xi, yi, 0.0, 0.0)
+                        z, _, _, hit = _hit_test(g, xi, yi, 0.0, 0.0)
                     near = row[j]
                     row[j] = z if hit & (z < near) else near
         for py in range(ty0, ty1 + 1):
@@ -572,16 +575,25 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
             x1 = min(box[i, 1], tx1)
             if spans and x1 - x0 >= SPAN_MIN_WIDTH:
                 x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
-            base = (py - ty0) * tile - tx0
-            for px in range(x0, x1 + 1):
-                xi = (px + 0.5 - 0.5 * width) * pixel
+            # the row's hits in a loop the compiler vectorises, then the updates
+            for j in range(x1 - x0 + 1):
+                xi = (x0 + j + 0.5 - 0.5 * width) * pixel
                 if perspective:
-                    z, a, b = _hit(g, 0.0, 0.0, xi, yi)
+                    z, a, b, hit = _hit_test(g, 0.0, 0.0, xi, yi)
                 else:
-                    z, a, b = _hit(g, xi, yi, 0.0, 0.0)
-                if not z > 0.0:
+                    z, a, b, hit = _hit_test(g, xi, yi, 0.0, 0.0)
+                line_t[j] = z
+                line_a[j] = a
+                line_b[j] = b
+                line_hit[j] = hit
+            base = (py - ty0) * tile + x0 - tx0
+            for j in range(x1 - x0 + 1):
+                if not line_hit[j]:
                     continue
-                p = base + px
+                z = line_t[j]
+                a = line_a[j]
+                b = line_b[j]
+                p = base + j
                 if z < zbuf[p]:
                     zbuf[p] = z
                     front[p] = sheet[i]
