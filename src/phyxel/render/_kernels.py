@@ -644,9 +644,11 @@ def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, 
                     _accumulate(local, 11 * p, a, b, i, normal, albedo, fracture, rest,
                                 rest_u, rest_v)
     span = 11 * (tx1 - tx0 + 1)
-    for py in range(ty0, ty1 + 1):  # slices: a plain copy (indices are not wrapped)
-        src = 11 * tile * (py - ty0)
-        out_rows[py, 11 * tx0:11 * tx0 + span] = local[src:src + span]
+    for py in range(ty0, ty1 + 1):  # slices indexed from 0: a vectorised copy
+        source = local[11 * tile * (py - ty0):11 * tile * (py - ty0) + span]
+        target = out_rows[py, 11 * tx0:11 * tx0 + span]
+        for j in range(span):
+            target[j] = source[j]
 
 
 @njit(inline="always")

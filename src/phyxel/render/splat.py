@@ -201,7 +201,7 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
         records = buffers.records(workers)
     _kernels.splat_tiles(table, box, offsets, items, order, TILE, tiles_x, width, height,
                          view.pixel, int(view.perspective), depth_only, frame.normal, albedo,
-                         frame.kind.astype(np.float64), frame.rest_position, frame.rest_axis_u,
+                         frame.kind, frame.rest_position, frame.rest_axis_u,
                          frame.rest_axis_v, np.ascontiguousarray(frame.sheet, np.int32), depth,
                          accum, records[0], records[1])
     return depth, accum
