@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import types
 from numba.core import cgutils
@@ -330,6 +331,13 @@ def fill_depth(tiles, tile, tiles_x, width, height, out_depth):
 # splatting
 
 
+def _fetch_add_python(array, index, value):
+    """:func:`_fetch_add` for NUMBA_DISABLE_JIT=1 (prange is range then: no threads)."""
+    before = array[index]
+    array[index] += value
+    return before
+
+
 @intrinsic
 def _fetch_add(typingctx, array, index, value):
     """array[index] += value atomically (int64 array); returns the value before."""
@@ -346,6 +354,10 @@ def _fetch_add(typingctx, array, index, value):
         return builder.atomic_rmw("add", pointer, amount, "monotonic")
 
     return types.int64(array, index, value), codegen
+
+
+if numba.config.DISABLE_JIT:
+    _fetch_add = _fetch_add_python  # noqa: F811
 
 
 @njit(inline="always")
