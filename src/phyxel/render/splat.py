@@ -123,11 +123,11 @@ class SplatBuffers:
             self._items = np.empty(n + n // 4, np.int64)
         return self._items[:n]
 
-    def records(self, workers: int) -> tuple[np.ndarray, np.ndarray]:
-        """Hit records (workers, RECORDS, 2) int64 and (workers, RECORDS, 3) float64."""
-        if self._records[0].shape != (workers, RECORDS, 2):
-            self._records = (np.empty((workers, RECORDS, 2), np.int64),
-                             np.empty((workers, RECORDS, 3)))
+    def records(self, workers: int, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """Hit records (workers, size, 2) int64 and (workers, size, 3) float64."""
+        if self._records[0].shape != (workers, size, 2):
+            self._records = (np.empty((workers, size, 2), np.int64),
+                             np.empty((workers, size, 3)))
         return self._records
 
     def depth(self, height: int, width: int, drawn: np.ndarray) -> np.ndarray:
@@ -198,7 +198,7 @@ def splat_buffers(frame: SplatFrame, albedo: np.ndarray, view: View, depth_only:
     else:
         depth = buffers.depth(height, width, drawn)
         accum = np.empty((0, 0, 11)) if depth_only else buffers.accum(height, width, drawn)
-        records = buffers.records(workers)
+        records = buffers.records(workers, 0 if depth_only else RECORDS)
     _kernels.splat_tiles(table, box, offsets, items, order, TILE, tiles_x, width, height,
                          view.pixel, int(view.perspective), depth_only, frame.normal, albedo,
                          frame.kind, frame.rest_position, frame.rest_axis_u,
