@@ -85,7 +85,7 @@ class Look:
 
 
 RECORDS = 1 << 15
-"""Hits a splatting worker records per tile for the second pass to replay (1 MB each); a
+"""Hits a splatting worker records per tile for the second pass to replay (1.3 MB each); a
 tile with more is intersected again."""
 
 
