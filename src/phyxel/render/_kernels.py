@@ -24,7 +24,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import perlin
@@ -145,6 +149,57 @@ def crease_reach(surfels, neighbors, P, e1, e2, r, sheet, lines, half_size, out_
 # splat setup and binning
 
 
+BOX_GROWTH = 1e-6
+"""Splat boxes bound the ellipse grown by this relative amount (in its axes): a superset of
+the pixels that hit it, whatever the rounding (far below this)."""
+
+
+@njit(inline="always")
+def _image_extent(c, u, v, xmin, xmax, ymin, ymax):
+    """The image-plane extent (z = 1) of the ellipse {c + a u + b v : a² + b² ≤ 1} (camera
+    space, in front of the eye), within the given one (that of its 3D bounding box).
+
+    The ellipse is the image of the unit circle under H = [u v c], so its image is the conic
+    with dual M* = H diag(1, 1, −1) Hᵀ = u uᵀ + v vᵀ − c cᵀ, and the lines x = X tangent to
+    it solve (1, 0, −X) M* (1, 0, −X)ᵀ = 0: M*₂₂ X² − 2 M*₀₂ X + M*₀₀ = 0 (y likewise). The
+    axes are grown by BOX_GROWTH. Tighter than the projected 3D box for tilted splats (about
+    a quarter fewer box pixels on a sphere)."""
+    g = (1.0 + BOX_GROWTH) * (1.0 + BOX_GROWTH)
+    m22 = g * (u[2] * u[2] + v[2] * v[2]) - c[2] * c[2]
+    if not m22 < 0.0:  # the ellipse reaches the eye's plane
+        return xmin, xmax, ymin, ymax
+    m00 = g * (u[0] * u[0] + v[0] * v[0]) - c[0] * c[0]
+    m02 = g * (u[0] * u[2] + v[0] * v[2]) - c[0] * c[2]
+    m11 = g * (u[1] * u[1] + v[1] * v[1]) - c[1] * c[1]
+    m12 = g * (u[1] * u[2] + v[1] * v[2]) - c[1] * c[2]
+    dx = m02 * m02 - m00 * m22
+    dy = m12 * m12 - m11 * m22
+    if not (dx >= 0.0 and dy >= 0.0):
+        return xmin, xmax, ymin, ymax
+    rx = math.sqrt(dx)
+    ry = math.sqrt(dy)
+    # m22 < 0: (m02 + r) / m22 is the smaller root
+    return (max(xmin, (m02 + rx) / m22), min(xmax, (m02 - rx) / m22),
+            max(ymin, (m12 + ry) / m22), min(ymax, (m12 - ry) / m22))
+
+
+@njit(inline="always")
+def _rotate(basis, a, b, c):
+    """basis @ (a, b, c) as a tuple."""
+    return (basis[0, 0] * a + basis[0, 1] * b + basis[0, 2] * c,
+            basis[1, 0] * a + basis[1, 1] * b + basis[1, 2] * c,
+            basis[2, 0] * a + basis[2, 1] * b + basis[2, 2] * c)
+
+
+@njit
+def max_norm(a):
+    """max_k |a_k| of rows (k, 3) (0 when k = 0)."""
+    top = 0.0
+    for k in range(a.shape[0]):
+        top = max(top, a[k, 0] * a[k, 0] + a[k, 1] * a[k, 1] + a[k, 2] * a[k, 2])
+    return math.sqrt(top)
+
+
 @njit_parallel
 def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, height, near,
                  depth_tolerance, cull, out_s, out_box):
@@ -163,16 +218,11 @@ def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, he
         out_box[i, 1] = 0
         out_box[i, 2] = 1
         out_box[i, 3] = 0
-        c = np.empty(3)
-        nn = np.empty(3)
-        u = np.empty(3)
-        v = np.empty(3)
-        for r in range(3):
-            c[r] = (basis[r, 0] * (x[i, 0] - origin[0]) + basis[r, 1] * (x[i, 1] - origin[1])
-                    + basis[r, 2] * (x[i, 2] - origin[2]))
-            nn[r] = basis[r, 0] * n[i, 0] + basis[r, 1] * n[i, 1] + basis[r, 2] * n[i, 2]
-            u[r] = basis[r, 0] * U[i, 0] + basis[r, 1] * U[i, 1] + basis[r, 2] * U[i, 2]
-            v[r] = basis[r, 0] * V[i, 0] + basis[r, 1] * V[i, 1] + basis[r, 2] * V[i, 2]
+        # camera space, as tuples (no arrays allocated per splat)
+        c = _rotate(basis, x[i, 0] - origin[0], x[i, 1] - origin[1], x[i, 2] - origin[2])
+        nn = _rotate(basis, n[i, 0], n[i, 1], n[i, 2])
+        u = _rotate(basis, U[i, 0], U[i, 1], U[i, 2])
+        v = _rotate(basis, V[i, 0], V[i, 1], V[i, 2])
         # facing: the view direction towards the splat against its normal
         if perspective:
             facing = nn[0] * c[0] + nn[1] * c[1] + nn[2] * c[2]
@@ -202,6 +252,7 @@ def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, he
             xmax = xhi / zlo if xhi >= 0.0 else xhi / zhi
             ymin = ylo / zhi if ylo >= 0.0 else ylo / zlo
             ymax = yhi / zlo if yhi >= 0.0 else yhi / zhi
+            xmin, xmax, ymin, ymax = _image_extent(c, u, v, xmin, xmax, ymin, ymax)
         else:
             xmin = xlo
             xmax = xhi
@@ -229,15 +280,21 @@ def setup_splats(x, n, U, V, lines, basis, origin, pixel, perspective, width, he
 
 
 @njit
-def count_tiles(box, tile, tiles_x, out_count):
-    """out_count[t] = number of splats whose box touches tile t (tiles of tile × tile px)."""
+def count_tiles(box, tile, tiles_x, out_count, out_cost):
+    """out_count[t] = number of splats whose box touches tile t (tiles of tile × tile px);
+    out_cost[t] = an estimate of the work there: per splat, the pixels of its box in the tile
+    and a fixed part per row and per splat."""
     out_count[:] = 0
+    out_cost[:] = 0
     for i in range(box.shape[0]):
         if box[i, 0] > box[i, 1]:
             continue
         for ty in range(box[i, 2] // tile, box[i, 3] // tile + 1):
+            rows = min(box[i, 3], ty * tile + tile - 1) - max(box[i, 2], ty * tile) + 1
             for tx in range(box[i, 0] // tile, box[i, 1] // tile + 1):
+                cols = min(box[i, 1], tx * tile + tile - 1) - max(box[i, 0], tx * tile) + 1
                 out_count[ty * tiles_x + tx] += 1
+                out_cost[ty * tiles_x + tx] += rows * (cols + 4) + 16
 
 
 @njit
@@ -255,8 +312,52 @@ def fill_tiles(box, tile, tiles_x, offsets, out_items):
                 cursor[t] += 1
 
 
+@njit
+def fill_depth(tiles, tile, tiles_x, width, height, out_depth):
+    """out_depth = inf in the tiles t with tiles[t] (nothing drawn there). Serial: it is
+    memory-bound, mostly has little to do, and a parallel region more per pass costs its
+    threads a meeting each, which on a busy machine is the expensive part."""
+    for t in range(tiles.shape[0]):
+        if not tiles[t]:
+            continue
+        tx0 = (t % tiles_x) * tile
+        ty0 = (t // tiles_x) * tile
+        for py in range(ty0, min(ty0 + tile, height)):
+            for px in range(tx0, min(tx0 + tile, width)):
+                out_depth[py, px] = np.inf
+
+
 # ---------------------------------------------------------------------------------------------
 # splatting
+
+
+def _fetch_add_python(array, index, value):
+    """:func:`_fetch_add` for NUMBA_DISABLE_JIT=1 (prange is range then: no threads)."""
+    before = array[index]
+    array[index] += value
+    return before
+
+
+@intrinsic
+def _fetch_add(typingctx, array, index, value):
+    """array[index] += value atomically (int64 array); returns the value before."""
+    if not (isinstance(array, types.Array) and array.dtype == types.int64
+            and isinstance(index, types.Integer) and isinstance(value, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array_type, index_type, value_type = signature.args
+        target = context.make_array(array_type)(context, builder, args[0])
+        at = context.cast(builder, args[1], index_type, types.intp)
+        pointer = cgutils.get_item_pointer(context, builder, array_type, target, [at])
+        amount = context.cast(builder, args[2], value_type, types.int64)
+        return builder.atomic_rmw("add", pointer, amount, "monotonic")
+
+    return types.int64(array, index, value), codegen
+
+
+if numba.config.DISABLE_JIT:
+    _fetch_add = _fetch_add_python  # noqa: F811
 
 
 @njit(inline="always")
@@ -283,6 +384,23 @@ def _hit(g, ox, oy, dx, dy):
     if l3 * a + l4 * b > l5:
         return -1.0, 0.0, 0.0
     return t, a, b
+
+
+@njit(inline="always")
+def _hit_test(g, ox, oy, dx, dy):
+    """:func:`_hit` without branches, for loops the compiler can vectorise: (t, a, b, hit),
+    computed as there, hit whether :func:`_hit` returns them (t > 0) rather than a miss."""
+    nx, ny, nz, cx, cy, cz, u0, u1, u2, v0, v1, v2, l0, l1, l2, l3, l4, l5 = g
+    denom = nx * dx + ny * dy + nz
+    t = (nx * (cx - ox) + ny * (cy - oy) + nz * cz) / denom
+    rx = ox + t * dx - cx
+    ry = oy + t * dy - cy
+    rz = t - cz
+    a = rx * u0 + ry * u1 + rz * u2
+    b = rx * v0 + ry * v1 + rz * v2
+    hit = ((denom != 0.0) & (t > 0.0) & (not a * a + b * b > 1.0)
+           & (not l0 * a + l1 * b > l2) & (not l3 * a + l4 * b > l5))
+    return t, a, b, hit
 
 
 @njit(inline="always")
@@ -368,9 +486,9 @@ def _row_span(S, i, yi, perspective, pixel, width, lo, hi):
 
 
 @njit_parallel
-def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, perspective,
-                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
-                out_accum, spans=True):
+def splat_tiles(S, box, offsets, items, order, tile, tiles_x, width, height, pixel,
+                perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet,
+                out_depth, out_accum, record_index, record_hit, spans=True):
     """Two-pass visibility splatting per tile (Pfister et al. 2000; Zwicker et al. 2001).
 
     Each splat is tested in the pixels of its box, in rows at least SPAN_MIN_WIDTH wide only
@@ -383,24 +501,56 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
     do not blend into each other: they meet at sharp creases (§3.1), and a fracture face just
     under the outer surface, of a crack not yet open, must not show through it.
 
-    out_depth : (H, W) float64, z_min (inf where nothing); out_accum : (H, W, 11) float64,
-    zero on entry, += [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)] (not touched if
-    depth_only, nor in tiles no splat touches: a zeroed buffer the OS maps lazily then costs
-    nothing there)
+    Pass 1 records its hits (splat, pixel, t, a, b) and pass 2 replays them in the same order,
+    instead of intersecting every ray again; a tile with more hits than a worker's record
+    holds intersects again (the sums are the same either way). Pass 2 sums into a tile of its
+    own and writes it out whole.
+
+    order : (n,) int64, the tiles to splat, dearest first (by the cost of
+    :func:`count_tiles`); only those are written. Each worker takes the next tile left when it
+    is done with one (an atomic counter), so on a busy machine, where a thread may wait for a
+    core for milliseconds, the others do its share. Largest first, that is Graham's LPT rule
+    (within 4/3 of the best split when the costs are right).
+    out_depth : (H, W) float64, z_min (inf where no splat hits); out_accum : (H, W, 11)
+    float64, [Σw, Σw n (3), Σw albedo (3), Σw fracture, Σw R (3)], zero where nothing is hit
+    (not touched if depth_only)
+    record_index, record_hit : (workers, m, 2) int64 and (workers, m, 3) float64, scratch of
+    each worker (one per thread)
     """
-    tile_count = offsets.shape[0] - 1
-    for t in prange(tile_count):
-        tx0 = (t % tiles_x) * tile
-        ty0 = (t // tiles_x) * tile
-        tx1 = min(tx0 + tile, width) - 1
-        ty1 = min(ty0 + tile, height) - 1
-        if offsets[t] == offsets[t + 1]:
-            for py in range(ty0, ty1 + 1):
-                for px in range(tx0, tx1 + 1):
-                    out_depth[py, px] = np.inf
-            continue
-        zbuf = np.full((tile, tile), np.inf)
-        front = np.full((tile, tile), -1, np.int64)
+    rows = out_accum.reshape((out_accum.shape[0], out_accum.shape[1] * out_accum.shape[2]))
+    taken = np.zeros(1, np.int64)
+    for w in prange(record_index.shape[0]):
+        zbuf = np.empty(tile * tile)
+        front = np.empty(tile * tile, np.int64)
+        local = np.empty(0 if depth_only else tile * tile * 11)
+        line = np.empty((3, tile))
+        line_hit = np.empty(tile, np.bool_)
+        while True:
+            s = _fetch_add(taken, 0, 1)
+            if s >= order.shape[0]:
+                break
+            t = order[s]
+            _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel,
+                        perspective, depth_only, normal, albedo, fracture, rest, rest_u, rest_v,
+                        sheet, out_depth, rows, record_index[w], record_hit[w], zbuf, front,
+                        local, line[0], line[1], line[2], line_hit, spans)
+
+
+@njit
+def _splat_tile(S, box, offsets, items, t, tile, tiles_x, width, height, pixel, perspective,
+                depth_only, normal, albedo, fracture, rest, rest_u, rest_v, sheet, out_depth,
+                out_rows, record_index, record_hit, zbuf, front, local, line_t, line_a, line_b,
+                line_hit, spans):
+    """Tile t of :func:`splat_tiles`, with its worker's scratch arrays (zbuf, front: the
+    tile's pixels p = r × tile + c; local: 11 sums per pixel; line_*: the hits along a row);
+    out_rows: the accumulation buffer as (H, W × 11)."""
+    tx0 = (t % tiles_x) * tile
+    ty0 = (t // tiles_x) * tile
+    tx1 = min(tx0 + tile, width) - 1
+    ty1 = min(ty0 + tile, height) - 1
+    zbuf[:] = np.inf
+    front[:] = -1
+    if depth_only:  # the nearest depth only: a loop without branches
         for q in range(offsets[t], offsets[t + 1]):
             i = items[q]
             g = _splat_row(S, i)
@@ -410,65 +560,128 @@ def splat_tiles(S, box, offsets, items, tile, tiles_x, width, height, pixel, per
                 x1 = min(box[i, 1], tx1)
                 if spans and x1 - x0 >= SPAN_MIN_WIDTH:
                     x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
-                for px in range(x0, x1 + 1):
-                    xi = (px + 0.5 - 0.5 * width) * pixel
+                # a slice indexed from 0: no wrap-around of negative indices to vectorise
+                row = zbuf[(py - ty0) * tile + x0 - tx0:(py - ty0) * tile + x1 + 1 - tx0]
+                for j in range(x1 - x0 + 1):
+                    xi = (x0 + j + 0.5 - 0.5 * width) * pixel
                     if perspective:
-                        z, _, _ = _hit(g, 0.0, 0.0, xi, yi)
+                        z, _, _, hit = _hit_test(g, 0.0, 0.0, xi, yi)
                     else:
-                        z, _, _ = _hit(g, xi, yi, 0.0, 0.0)
-                    if z > 0.0 and z < zbuf[py - ty0, px - tx0]:
-                        zbuf[py - ty0, px - tx0] = z
-                        front[py - ty0, px - tx0] = sheet[i]
+                        z, _, _, hit = _hit_test(g, xi, yi, 0.0, 0.0)
+                    near = row[j]
+                    row[j] = z if hit & (z < near) else near
         for py in range(ty0, ty1 + 1):
+            base = (py - ty0) * tile - tx0
             for px in range(tx0, tx1 + 1):
-                out_depth[py, px] = zbuf[py - ty0, px - tx0]
-        if depth_only:
-            continue
+                out_depth[py, px] = zbuf[base + px]
+        return
+    replay = True
+    capacity = record_index.shape[0]
+    n = 0
+    for q in range(offsets[t], offsets[t + 1]):
+        i = items[q]
+        g = _splat_row(S, i)
+        for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
+            yi = (0.5 * height - py - 0.5) * pixel
+            x0 = max(box[i, 0], tx0)
+            x1 = min(box[i, 1], tx1)
+            if spans and x1 - x0 >= SPAN_MIN_WIDTH:
+                x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+            # the row's hits in a loop the compiler vectorises, then the updates
+            for j in range(x1 - x0 + 1):
+                xi = (x0 + j + 0.5 - 0.5 * width) * pixel
+                if perspective:
+                    z, a, b, hit = _hit_test(g, 0.0, 0.0, xi, yi)
+                else:
+                    z, a, b, hit = _hit_test(g, xi, yi, 0.0, 0.0)
+                line_t[j] = z
+                line_a[j] = a
+                line_b[j] = b
+                line_hit[j] = hit
+            base = (py - ty0) * tile + x0 - tx0
+            for j in range(x1 - x0 + 1):
+                if not line_hit[j]:
+                    continue
+                z = line_t[j]
+                a = line_a[j]
+                b = line_b[j]
+                p = base + j
+                if z < zbuf[p]:
+                    zbuf[p] = z
+                    front[p] = sheet[i]
+                if replay:
+                    if n < capacity:
+                        record_index[n, 0] = i
+                        record_index[n, 1] = p
+                        record_hit[n, 0] = z
+                        record_hit[n, 1] = a
+                        record_hit[n, 2] = b
+                        n += 1
+                    else:
+                        replay = False
+    for py in range(ty0, ty1 + 1):
+        base = (py - ty0) * tile - tx0
+        for px in range(tx0, tx1 + 1):
+            out_depth[py, px] = zbuf[base + px]
+    local[:] = 0.0
+    if replay:
+        for k in range(n):
+            i = record_index[k, 0]
+            p = record_index[k, 1]
+            if record_hit[k, 0] > zbuf[p] + S[i, S_EPS] or sheet[i] != front[p]:
+                continue
+            _accumulate(local, 11 * p, record_hit[k, 1], record_hit[k, 2], i, normal, albedo,
+                        fracture, rest, rest_u, rest_v)
+    else:
         for q in range(offsets[t], offsets[t + 1]):
             i = items[q]
             g = _splat_row(S, i)
             eps = S[i, S_EPS]
-            n0, n1, n2 = normal[i, 0], normal[i, 1], normal[i, 2]
-            c0, c1, c2 = albedo[i, 0], albedo[i, 1], albedo[i, 2]
-            r0, r1, r2 = rest[i, 0], rest[i, 1], rest[i, 2]
-            ru0, ru1, ru2 = rest_u[i, 0], rest_u[i, 1], rest_u[i, 2]
-            rv0, rv1, rv2 = rest_v[i, 0], rest_v[i, 1], rest_v[i, 2]
-            f = fracture[i]
             for py in range(max(box[i, 2], ty0), min(box[i, 3], ty1) + 1):
                 yi = (0.5 * height - py - 0.5) * pixel
                 x0 = max(box[i, 0], tx0)
                 x1 = min(box[i, 1], tx1)
                 if spans and x1 - x0 >= SPAN_MIN_WIDTH:
                     x0, x1 = _row_span(S, i, yi, perspective, pixel, width, x0, x1)
+                base = (py - ty0) * tile - tx0
                 for px in range(x0, x1 + 1):
                     xi = (px + 0.5 - 0.5 * width) * pixel
                     if perspective:
                         z, a, b = _hit(g, 0.0, 0.0, xi, yi)
                     else:
                         z, a, b = _hit(g, xi, yi, 0.0, 0.0)
-                    if (not z > 0.0 or z > zbuf[py - ty0, px - tx0] + eps
-                            or sheet[i] != front[py - ty0, px - tx0]):
+                    p = base + px
+                    if not z > 0.0 or z > zbuf[p] + eps or sheet[i] != front[p]:
                         continue
-                    w = math.exp(-2.0 * (a * a + b * b))
-                    out_accum[py, px, 0] += w
-                    out_accum[py, px, 1] += w * n0
-                    out_accum[py, px, 4] += w * c0
-                    out_accum[py, px, 8] += w * (r0 + a * ru0 + b * rv0)
-                    out_accum[py, px, 2] += w * n1
-                    out_accum[py, px, 5] += w * c1
-                    out_accum[py, px, 9] += w * (r1 + a * ru1 + b * rv1)
-                    out_accum[py, px, 3] += w * n2
-                    out_accum[py, px, 6] += w * c2
-                    out_accum[py, px, 10] += w * (r2 + a * ru2 + b * rv2)
-                    out_accum[py, px, 7] += w * f
+                    _accumulate(local, 11 * p, a, b, i, normal, albedo, fracture, rest,
+                                rest_u, rest_v)
+    span = 11 * (tx1 - tx0 + 1)
+    for py in range(ty0, ty1 + 1):  # slices indexed from 0: a vectorised copy
+        source = local[11 * tile * (py - ty0):11 * tile * (py - ty0) + span]
+        target = out_rows[py, 11 * tx0:11 * tx0 + span]
+        for j in range(span):
+            target[j] = source[j]
 
 
-@njit_parallel
-def clear_tiles(count, tile, tiles_x, width, height, accum):
-    """Zero the pixels of ``accum`` (H, W, c) in the tiles t with count[t] > 0 (the ones
-    :func:`splat_tiles` wrote), leaving it all zero again."""
-    for t in prange(count.shape[0]):
-        if count[t] == 0:
+@njit(inline="always")
+def _accumulate(local, at, a, b, i, normal, albedo, fracture, rest, rest_u, rest_v):
+    """local[at : at + 11] += w × [1, n (3), albedo (3), fracture, R + a R_u + b R_v (3)] of
+    splat i at disc point (a, b), w = exp(−2 (a² + b²))."""
+    w = math.exp(-2.0 * (a * a + b * b))
+    local[at] += w
+    for k in range(3):
+        local[at + 1 + k] += w * normal[i, k]
+        local[at + 4 + k] += w * albedo[i, k]
+        local[at + 8 + k] += w * (rest[i, k] + a * rest_u[i, k] + b * rest_v[i, k])
+    local[at + 7] += w * fracture[i]
+
+
+@njit
+def clear_tiles(tiles, tile, tiles_x, width, height, accum):
+    """Zero the pixels of ``accum`` (H, W, c) in the tiles t with tiles[t] (ones a pass wrote
+    and the next one will not); serial like :func:`fill_depth`."""
+    for t in range(tiles.shape[0]):
+        if not tiles[t]:
             continue
         tx0 = (t % tiles_x) * tile
         ty0 = (t // tiles_x) * tile
