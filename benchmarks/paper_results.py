@@ -2,8 +2,11 @@
 
 Runs each scene in ``scenes/paper/`` without rendering, into ``runs/<scene>/`` (render it
 afterwards with ``phyxel render``), and prints initial/final nodes and surfels, crack fronts
-created, merges and seconds per frame (median over frames), each beside the paper's figure,
-with the speed-up and the issue's target of 20x the paper's speed.
+created, merges and seconds per frame (median and mean over frames, frame 0 excluded), each
+beside the paper's figure, with the speed-up and the issue's target of 20x the paper's speed.
+Beside the wall seconds (the simulation steps only) it prints the process CPU seconds per
+frame (writing the frame included) and the mean load average: on a shared machine wall
+seconds grow with the load, CPU seconds much less.
 
     python benchmarks/paper_results.py [--preview] [--frames N] [--markdown] [scenes ...]
 
@@ -16,6 +19,7 @@ import argparse
 import json
 import os
 import statistics
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -59,6 +63,11 @@ class Result:
     seconds_per_frame: float
     mean_seconds_per_frame: float
     status: str
+    cpu_seconds_per_frame: float = float("nan")
+    mean_cpu_seconds_per_frame: float = float("nan")
+    mean_load: float = float("nan")
+    wall_seconds: list[float] | None = None
+    cpu_seconds: list[float] | None = None
 
 
 def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress) -> Result:
@@ -68,9 +77,17 @@ def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress)
     sim = Simulation(scene)
     frames = frames or sim.model.frames
     records: list[dict] = []
+    cpus: list[float] = []  # process CPU s per frame, writing the frame included
+    loads: list[float] = []
     task = progress.add_task(path.stem, total=frames, name=path.stem)
+    clock = [time.process_time()]
 
     def report(record):
+        now = time.process_time()
+        if records:
+            cpus.append(now - clock[0])
+            loads.append(os.getloadavg()[0])
+        clock[0] = now
         records.append(record)
         progress.update(task, completed=record["frame"])
 
@@ -90,6 +107,10 @@ def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress)
         fragments=last["fragments"],
         seconds_per_frame=statistics.median(walls) if walls else float("nan"),
         mean_seconds_per_frame=statistics.fmean(walls) if walls else float("nan"), status=status,
+        cpu_seconds_per_frame=statistics.median(cpus) if cpus else float("nan"),
+        mean_cpu_seconds_per_frame=statistics.fmean(cpus) if cpus else float("nan"),
+        mean_load=statistics.fmean(loads) if loads else float("nan"),
+        wall_seconds=walls, cpu_seconds=cpus,
     )
 
 
@@ -112,6 +133,8 @@ def rows(result: Result) -> list[str]:
         str(result.fronts_created), str(result.merges), str(result.fragments),
         f"{result.seconds_per_frame:.2f} / {result.mean_seconds_per_frame:.2f}"
         + (f"  [{paper.seconds_per_frame:g}]" if paper else ""),
+        f"{result.cpu_seconds_per_frame:.2f} / {result.mean_cpu_seconds_per_frame:.2f}",
+        f"{result.mean_load:.1f}",
         f"{speedup:.1f}x (target ≤ {target:.2g} s)" if paper else "-",
         result.status,
     ]
@@ -119,6 +142,7 @@ def rows(result: Result) -> list[str]:
 
 COLUMNS = ("scene", "nodes start / end [paper]", "surfels start / end [paper]",
            "fronts created", "merges", "fragments", "s/frame median / mean [paper]",
+           "CPU s/frame median / mean", "load",
            "speed-up vs paper (median)",
            "status")
 
