@@ -130,8 +130,6 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         smoothing.append(float(spacing[rows].mean()))
     olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
     kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
-    # an arrested front was resampled when it last changed, and resampling is idempotent
-    settled = {id(f): f.nodes for f in kept}
     moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
     if not moving:
         return
@@ -167,9 +165,10 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     world.fracture_events.merges += merges
     for crack, triangles in joints:
         _add_triangles(world, crack, triangles, work)
+    # only the fronts resampling would change (an arrested front was resampled already)
     changes = resampling_changes(kept, np.array([_radius(world, f) for f in kept]))
-    world.fronts = [_resampled(world, f, work) if change and settled.get(id(f)) is not f.nodes
-                    else f for f, change in zip(kept, changes, strict=True)]
+    world.fronts = [_resampled(world, f, work) if change else f
+                    for f, change in zip(kept, changes, strict=True)]
     if work.points:
         for f in world.fronts:
             work.points.append(f.nodes)

@@ -20,6 +20,9 @@ cannot leave the body at all and is not marched.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
+
+from phyxel.mls.transparency import normalise
 
 __all__ = ["TOLERANCE", "MAX_MARCH", "leaves_body", "cut_through_boundary"]
 
@@ -109,10 +112,6 @@ def cut_through_boundary(geometries, nodes, nbr, surfels=None, embedding=None) -
 def _cut_embedding(nodes, surfels, embedding, near: np.ndarray, keys: np.ndarray) -> None:
     """Cut the surfel pairs (p, j) whose anchor pair (a, j) is among the sorted pair
     ``keys`` (a·n + j); only surfels embedded in a node of ``near`` can have one."""
-    from scipy.spatial import cKDTree
-
-    from phyxel.mls.transparency import normalise
-
     point = embedding.source()
     node = embedding.indices.astype(np.int64)
     rows = np.flatnonzero(near[node])
