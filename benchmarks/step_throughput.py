@@ -24,6 +24,7 @@ from phyxel.integrate.leapfrog import kick, kick_drift
 from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.forces import ForceBuffers, compute_internal_forces
 from phyxel.mls.neighborhood import build_neighborhood
+from phyxel.scene.obstacles import PlaneObstacle
 from phyxel.state import Nodes
 
 
@@ -42,8 +43,7 @@ def make_block(shape, spacing=0.02, seed=0):
                         0.01, 10.0, 0.2, E]])
     buffers = ForceBuffers.allocate(n, nbr.pair_count)
     buffers.stab_coef[:] = 1.0
-    plane = type("P", (), {"kind": "plane", "point": (0, -1, 0), "normal": (0, 1, 0),
-                           "friction": 0.5})()
+    plane = PlaneObstacle(point=(0, -1, 0), normal=(0, 1, 0), friction=0.5)
     return nodes, nbr, params, buffers, ObstacleSet.from_scene([plane])
 
 
