@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from phyxel.mls.transparency import normalise
+from phyxel.mls.transparency import _sub_csr, normalise
 
 __all__ = ["follow_one_part"]
 
@@ -38,14 +38,14 @@ def follow_one_part(world) -> np.ndarray:
     part = labels[embedding.indices]
     live = embedding.raw > 0.0
     # the raw weight each surfel puts on each part, and its heaviest part
-    key = source[live] * np.int64(labels.max() + 1) + part[live]
-    keys, inverse = np.unique(key, return_inverse=True)
+    width = np.int64(labels.max() + 1)
+    keys, inverse = np.unique(source[live] * width + part[live], return_inverse=True)
     mass = np.bincount(inverse, weights=embedding.raw[live])
-    owner = keys // (labels.max() + 1)
+    owner = keys // width
     order = np.lexsort((-mass, owner))  # per surfel, heaviest part first
     first = order[np.flatnonzero(np.diff(owner[order], prepend=-1))]
     best = np.full(world.surfels.count, -1, np.int64)
-    best[owner[first]] = keys[first] % (labels.max() + 1)
+    best[owner[first]] = keys[first] % width
     parts_per_surfel = np.bincount(owner, minlength=world.surfels.count)
     mixed = np.flatnonzero(parts_per_surfel > 1)
     changed = [mixed]
@@ -54,22 +54,16 @@ def follow_one_part(world) -> np.ndarray:
         embedding.raw[drop] = 0.0
         normalise(embedding, mixed)
     # surfels that see no node: their nearest node alone (by rest distance)
-    counts = np.diff(embedding.offsets)
-    blind = np.flatnonzero((parts_per_surfel == 0) & (counts > 0))
+    blind = np.flatnonzero((parts_per_surfel == 0) & (np.diff(embedding.offsets) > 0))
     if len(blind):
-        rows = np.repeat(blind, counts[blind])
-        pairs = np.repeat(embedding.offsets[blind] - np.cumsum(counts[blind]) + counts[blind],
-                          counts[blind]) + np.arange(int(counts[blind].sum()))
+        sub_offsets, pairs = _sub_csr(embedding.offsets, blind)
+        rows = np.repeat(blind, np.diff(sub_offsets))
         distance = np.linalg.norm(world.nodes.rest_position[embedding.indices[pairs]]
                                   - world.surfels.rest_position[rows], axis=1)
-        nearest = pairs[np.lexsort((distance, rows))]
-        nearest = nearest[np.flatnonzero(np.diff(rows[np.lexsort((distance, rows))],
-                                                 prepend=-1))]
-        weights = embedding.weight[pairs]
+        by_distance = np.lexsort((distance, rows))  # per surfel, nearest node first
         single = np.zeros(len(pairs))
-        single[np.searchsorted(pairs, nearest)] = 1.0
-        moved = np.bincount(np.searchsorted(blind, rows), weights=np.abs(weights - single),
-                            minlength=len(blind)) > 0
+        single[by_distance[np.flatnonzero(np.diff(rows[by_distance], prepend=-1))]] = 1.0
+        moved = np.add.reduceat(np.abs(embedding.weight[pairs] - single), sub_offsets[:-1]) > 0
         embedding.weight[pairs] = single
         changed.append(blind[moved])
     return np.unique(np.concatenate(changed))
