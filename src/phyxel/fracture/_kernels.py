@@ -403,8 +403,9 @@ def crack_groups(triangle_crack, group, out_start):
 
 
 @njit_parallel
-def group_bounds(triangles, start, out_plane, out_slab, out_box, out_sphere):
-    """Per triangle its plane (unnormalised normal n and offset n·v₀: out_plane (t, 4)); per
+def group_bounds(triangles, start, out_plane, out_slab, out_box, out_sphere, out_bounds):
+    """Per triangle its plane (unnormalised normal n and offset n·v₀: out_plane (t, 4)) and
+    its bounding box (lo, hi: out_bounds (t, 6)); per
     run of ``crack_groups`` a slab (unit normal m, the area-weighted mean of its triangles'
     normals each turned to agree with its first, the smallest and largest m·v over its
     vertices, and 1.0 where usable, 0.0 where the normals cancel), a bounding box (lo, hi)
@@ -429,6 +430,9 @@ def group_bounds(triangles, start, out_plane, out_slab, out_box, out_sphere):
             out_slab[g, 0] += sign * nx
             out_slab[g, 1] += sign * ny
             out_slab[g, 2] += sign * nz
+            for a in range(3):
+                out_bounds[q, a] = min(tri[0, a], tri[1, a], tri[2, a])
+                out_bounds[q, 3 + a] = max(tri[0, a], tri[1, a], tri[2, a])
             for v in range(3):
                 for a in range(3):
                     out_box[g, a] = min(out_box[g, a], tri[v, a])

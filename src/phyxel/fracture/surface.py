@@ -34,8 +34,8 @@ class TriangleGroups:
     """The triangles in compact runs of one crack, for the segment tests of the transparency
     method (``mls._kernels.transparency_weights``): ``triangles`` and ``crack`` are the
     triangles in run order (``order`` into the set's), run g holds start[g]:start[g+1];
-    plane (t, 4) per triangle (unnormalised normal, offset); per run a slab (unit normal, lo,
-    hi, usable), a box (lo, hi) and a sphere (centre, radius)."""
+    plane (t, 4) and bounds (t, 6: lo, hi) per triangle (unnormalised normal, offset); per
+    run a slab (unit normal, lo, hi, usable), a box (lo, hi) and a sphere (centre, radius)."""
 
     order: np.ndarray
     triangles: np.ndarray
@@ -45,6 +45,7 @@ class TriangleGroups:
     slab: np.ndarray
     box: np.ndarray
     sphere: np.ndarray
+    bounds: np.ndarray
 
     def __len__(self) -> int:
         return len(self.start) - 1
@@ -165,10 +166,10 @@ class CrackSet:
             start = start[: count + 1].copy()
             groups = TriangleGroups(order, triangles, crack, start, np.zeros((t, 4)),
                                     np.zeros((count, 6)), np.zeros((count, 6)),
-                                    np.zeros((count, 4)))
+                                    np.zeros((count, 4)), np.zeros((t, 6)))
             if t:
                 _kernels.group_bounds(triangles, start, groups.plane, groups.slab,
-                                      groups.box, groups.sphere)
+                                      groups.box, groups.sphere, groups.bounds)
             self._groups = groups
         return self._groups
 

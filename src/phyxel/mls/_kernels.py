@@ -385,6 +385,12 @@ def _segment_hits_triangle(p, q, tri, out_point):
         hi = max(p[c], q[c])
         if max(tri[0, c], tri[1, c], tri[2, c]) < lo or min(tri[0, c], tri[1, c], tri[2, c]) > hi:
             return -1.0
+    return _segment_meets_triangle(p, q, tri, out_point)
+
+
+@njit(inline="always")
+def _segment_meets_triangle(p, q, tri, out_point):
+    """``_segment_hits_triangle`` without its box reject (Möller–Trumbore)."""
     e1x, e1y, e1z = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1], tri[1, 2] - tri[0, 2]
     e2x, e2y, e2z = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1], tri[2, 2] - tri[0, 2]
     dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
@@ -416,7 +422,8 @@ CHUNKS = 64
 
 @njit_parallel
 def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
-                         group_start, plane, slab, box, sphere, triangles, triangle_crack,
+                         group_start, plane, bounds, slab, box, sphere, triangles,
+                         triangle_crack,
                          front_segments, front_offsets, kappa, source_mask, weight_inout,
                          cut_crack, cut_point, grid_lo, grid_cell, grid_dims, grid_start,
                          grid_items):
@@ -427,67 +434,132 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
     crack with no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings
     P = surfels and h_pair = h_j.
 
-    The triangles come in runs (``CrackSet.groups``: group_start, per-triangle plane, per-run
-    slab, box and sphere); ``candidates`` (CSR per source, increasing) lists the runs to test
-    for source p. A pair skips a run when both its ends lie beyond the same face of the run's
-    slab, or its segment misses the run's box or sphere, and a triangle when both ends lie
-    strictly on one side of its plane. The front segments of crack c are
-    ``front_segments[front_offsets[c]:front_offsets[c+1]]``. A pair left partly cut records
-    its crack and x_s in ``cut_crack``/``cut_point`` (so later front motion can update it
-    without new segment tests); a pair cut fully gets cut_crack = −1. d_s is found through
-    ``segment_grid`` (grid_*), with cells of at least κ h/2: beyond that ω' = 0 anyway."""
+    The triangles come in runs (``CrackSet.groups``: group_start, per-triangle plane and
+    bounds, per-run slab, box and sphere); ``candidates`` (CSR per source, increasing) lists
+    the runs to test for source p. A pair skips a run when both its ends lie beyond the same
+    face of the run's slab, or its segment misses the run's box or sphere, and a triangle when
+    its segment misses the triangle's box or both ends lie strictly on one side of its plane.
+    The front segments of crack c are ``front_segments[front_offsets[c]:front_offsets[c+1]]``.
+    A pair left partly cut records its crack and x_s in ``cut_crack``/``cut_point`` (so later
+    front motion can update it without new segment tests); a pair cut fully gets cut_crack =
+    −1. d_s is found through ``segment_grid`` (grid_*), with cells of at least κ h/2: beyond
+    that ω' = 0 anyway.
+
+    Nearly every (pair, run) test rejects (96% in the Fig. 1 burst's surfel re-cut), so they
+    are made first, per source, run by run over its pairs: branch-free over contiguous
+    copies of the pair ends, with the source's own terms hoisted out (its side of each
+    triangle's plane too). The pairs then visit the runs that passed in the same order as
+    before, so the weights are the same."""
     m = offsets.shape[0] - 1
     chunks = min(m, CHUNKS)
+    most_pairs, most_runs = 0, 0
+    for p in range(m):
+        most_pairs = max(most_pairs, offsets[p + 1] - offsets[p])
+        most_runs = max(most_runs, candidate_offsets[p + 1] - candidate_offsets[p])
+    longest = 0
+    for g in range(group_start.shape[0] - 1):
+        longest = max(longest, group_start[g + 1] - group_start[g])
     for chunk in prange(chunks):
         hit = np.empty(3)
+        ends = np.empty((6, most_pairs))  # X_j and X_j − P_p, coordinate-major
+        pads = np.empty(most_pairs)
+        length2 = np.empty(most_pairs)
+        passed = np.empty((most_runs, most_pairs), np.bool_)
+        sides = np.empty((most_runs, longest))  # the source's side of each triangle's plane
         for p in range(chunk * m // chunks, (chunk + 1) * m // chunks):
-            if not source_mask[p] or candidate_offsets[p + 1] == candidate_offsets[p]:
+            first, runs = candidate_offsets[p], candidate_offsets[p + 1] - candidate_offsets[p]
+            if not source_mask[p] or runs == 0:
                 continue
-            for k in range(offsets[p], offsets[p + 1]):
+            base, count = offsets[p], offsets[p + 1] - offsets[p]
+            for a in range(count):
+                k = base + a
+                j = indices[k]
+                for c in range(3):
+                    ends[c, a] = X[j, c]
+                    ends[3 + c, a] = X[j, c] - P[p, c]
+                pads[a] = 1e-6 * h_pair[k]
+                length2[a] = ends[3, a] * ends[3, a] + ends[4, a] * ends[4, a] \
+                    + ends[5, a] * ends[5, a]
+            for b in range(runs):
+                g = candidates[first + b]
+                if _run_rejects(P[p], count, g, slab, box, sphere, ends, pads, length2,
+                                passed[b]):
+                    for t in range(group_start[g], group_start[g + 1]):
+                        sides[b, t - group_start[g]] = plane[t, 0] * P[p, 0] \
+                            + plane[t, 1] * P[p, 1] + plane[t, 2] * P[p, 2] - plane[t, 3]
+            for a in range(count):
+                k = base + a
                 if weight_inout[k] > 0.0:
-                    _pair_weight(p, k, indices[k], P, X, h_pair, candidate_offsets,
-                                 candidates, group_start, plane, slab, box, sphere,
-                                 triangles, triangle_crack, front_segments, front_offsets,
-                                 kappa, weight_inout, cut_crack, cut_point, hit, grid_lo,
-                                 grid_cell, grid_dims, grid_start, grid_items)
+                    _pair_weight(p, k, indices[k], P, X, h_pair, first, runs, candidates,
+                                 passed, sides, a, group_start, plane, bounds, triangles,
+                                 triangle_crack,
+                                 front_segments, front_offsets, kappa, weight_inout,
+                                 cut_crack, cut_point, hit, grid_lo, grid_cell, grid_dims,
+                                 grid_start, grid_items)
 
 
 @njit(inline="always")
-def _outside_run(p, x, g, slab, box, sphere, pad):
-    """True if segment p→x cannot meet a triangle of run g (slab, box or sphere apart)."""
-    if slab[g, 5] > 0.0:
-        s_p = slab[g, 0] * p[0] + slab[g, 1] * p[1] + slab[g, 2] * p[2]
-        s_x = slab[g, 0] * x[0] + slab[g, 1] * x[1] + slab[g, 2] * x[2]
-        if (s_p > slab[g, 4] + pad and s_x > slab[g, 4] + pad) \
-                or (s_p < slab[g, 3] - pad and s_x < slab[g, 3] - pad):
-            return True
-    for c in range(3):
-        if max(p[c], x[c]) < box[g, c] - pad or min(p[c], x[c]) > box[g, 3 + c] + pad:
-            return True
-    return _segment_point_distance2(p, x, sphere[g]) > (sphere[g, 3] + pad) ** 2
+def _run_rejects(p, count, g, slab, box, sphere, ends, pads, length2, out_passed):
+    """``out_passed[a]``: whether the segment p→X_j of pair a of the source at p may meet a
+    triangle of run g: not when both ends lie beyond the same face of the run's slab, or
+    the segment misses its box or its bounding sphere (pads[a] of slack). ``ends`` holds
+    X_j (rows 0–2) and X_j − p (rows 3–5); p's own terms are taken once. Branch-free.
+    Returns whether any pair passed."""
+    has_slab = slab[g, 5] > 0.0
+    s_p = slab[g, 0] * p[0] + slab[g, 1] * p[1] + slab[g, 2] * p[2]
+    n0, n1, n2, low, high = slab[g, 0], slab[g, 1], slab[g, 2], slab[g, 3], slab[g, 4]
+    b0, b1, b2, b3, b4, b5 = box[g, 0], box[g, 1], box[g, 2], box[g, 3], box[g, 4], box[g, 5]
+    p0, p1, p2 = p[0], p[1], p[2]
+    cx, cy, cz = sphere[g, 0] - p0, sphere[g, 1] - p1, sphere[g, 2] - p2
+    radius = sphere[g, 3]
+    anything = False
+    for a in range(count):
+        pad = pads[a]
+        x0, x1, x2 = ends[0, a], ends[1, a], ends[2, a]
+        s_x = n0 * x0 + n1 * x1 + n2 * x2
+        apart = has_slab & (((s_p > high + pad) & (s_x > high + pad))
+                            | ((s_p < low - pad) & (s_x < low - pad)))
+        apart |= (max(p0, x0) < b0 - pad) | (min(p0, x0) > b3 + pad)
+        apart |= (max(p1, x1) < b1 - pad) | (min(p1, x1) > b4 + pad)
+        apart |= (max(p2, x2) < b2 - pad) | (min(p2, x2) > b5 + pad)
+        dx, dy, dz = ends[3, a], ends[4, a], ends[5, a]
+        l2 = length2[a]
+        t = min(1.0, max(0.0, (cx * dx + cy * dy + cz * dz) / max(l2, 1e-300)))
+        t = t if l2 > 0.0 else 0.0
+        ex, ey, ez = cx - t * dx, cy - t * dy, cz - t * dz
+        apart |= ex * ex + ey * ey + ez * ez > (radius + pad) ** 2
+        out_passed[a] = not apart
+        anything |= not apart
+    return anything
 
 
 @njit
-def _pair_weight(p, k, j, P, X, h_pair, candidate_offsets, candidates, group_start, plane,
-                 slab, box, sphere, triangles, triangle_crack, front_segments, front_offsets,
-                 kappa, weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell,
-                 grid_dims, grid_start, grid_items):
-    """``transparency_weights`` for pair k = (p, j)."""
+def _pair_weight(p, k, j, P, X, h_pair, first, runs, candidates, passed, sides, a,
+                 group_start, plane, bounds, triangles, triangle_crack, front_segments,
+                 front_offsets,
+                 kappa, weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell, grid_dims,
+                 grid_start, grid_items):
+    """``transparency_weights`` for pair k = (p, j), the a-th of its source, over the runs
+    ``passed`` left to it (``sides``: the source's side of their triangles' planes)."""
     best = weight_inout[k]
-    pad = 1e-6 * h_pair[k]
     r = _distance(X[j], P[p]) / h_pair[k]
-    for qq in range(candidate_offsets[p], candidate_offsets[p + 1]):
-        g = candidates[qq]
-        if _outside_run(P[p], X[j], g, slab, box, sphere, pad):
+    lo0, hi0 = min(P[p, 0], X[j, 0]), max(P[p, 0], X[j, 0])
+    lo1, hi1 = min(P[p, 1], X[j, 1]), max(P[p, 1], X[j, 1])
+    lo2, hi2 = min(P[p, 2], X[j, 2]), max(P[p, 2], X[j, 2])
+    for b in range(runs):
+        if not passed[b, a]:
             continue
+        g = candidates[first + b]
         for t in range(group_start[g], group_start[g + 1]):
-            side = plane[t, 0] * P[p, 0] + plane[t, 1] * P[p, 1] + plane[t, 2] * P[p, 2] \
-                - plane[t, 3]
+            if bounds[t, 3] < lo0 or bounds[t, 0] > hi0 or bounds[t, 4] < lo1 \
+                    or bounds[t, 1] > hi1 or bounds[t, 5] < lo2 or bounds[t, 2] > hi2:
+                continue
+            side = sides[b, t - group_start[g]]
             s_j = plane[t, 0] * X[j, 0] + plane[t, 1] * X[j, 1] + plane[t, 2] * X[j, 2] \
                 - plane[t, 3]
             if s_j * side > 0.0:
                 continue
-            if _segment_hits_triangle(P[p], X[j], triangles[t], hit) < 0.0:
+            if _segment_meets_triangle(P[p], X[j], triangles[t], hit) < 0.0:
                 continue
             crack = triangle_crack[t]
             d_s = front_distance(hit, front_offsets[crack], front_offsets[crack + 1],

@@ -74,8 +74,8 @@ def _segment_tests(offsets, indices, P, X, h_pair, cand_offsets, cand, cracks: C
     """``_kernels.transparency_weights`` with the runs of triangles of ``cracks``."""
     groups = cracks.groups()
     _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
-                                  groups.start, groups.plane, groups.slab, groups.box,
-                                  groups.sphere, groups.triangles, groups.crack,
+                                  groups.start, groups.plane, groups.bounds, groups.slab,
+                                  groups.box, groups.sphere, groups.triangles, groups.crack,
                                   cracks.front_segments, cracks.front_offsets, KAPPA, sources,
                                   weights, cut_crack, cut_point, *front_grid)
 
