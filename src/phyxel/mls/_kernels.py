@@ -421,14 +421,14 @@ CHUNKS = 64
 
 
 @njit_parallel
-def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, candidates,
+def transparency_weights(offsets, indices, rows, P, X, h_pair, candidate_offsets, candidates,
                          group_start, plane, bounds, slab, box, sphere, triangles,
-                         triangle_crack,
-                         front_segments, front_offsets, kappa, source_mask, weight_inout,
-                         cut_crack, cut_point, grid_lo, grid_cell, grid_dims, grid_start,
-                         grid_items):
-    """Transparency weights for the pairs (p, j) of a CSR over sources p (Organ et al. 1996;
-    Pauly et al. 2005, §2.1): if the segment P_p→X_j crosses a crack surface at x_s, at
+                         triangle_crack, front_segments, front_offsets, kappa, weight_inout,
+                         cut_crack, cut_point, out_lowered, grid_lo, grid_cell, grid_dims,
+                         grid_start, grid_items):
+    """Transparency weights for the pairs (p, j) of the sources p = rows[q] of a CSR, P[q]
+    the point of source rows[q] (Organ et al. 1996; Pauly et al. 2005, §2.1): if the segment
+    P_p→X_j crosses a crack surface at x_s, at
     distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
     the most opaque crossing counts, and weights only ever decrease (cuts never heal); a
     crack with no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings
@@ -436,7 +436,8 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
 
     The triangles come in runs (``CrackSet.groups``: group_start, per-triangle plane and
     bounds, per-run slab, box and sphere); ``candidates`` (CSR per source, increasing) lists
-    the runs to test for source p. A pair skips a run when both its ends lie beyond the same
+    the runs to test for source rows[q]; out_lowered[q] tells whether any of its weights fell.
+    A pair skips a run when both its ends lie beyond the same
     face of the run's slab, or its segment misses the run's box or sphere, and a triangle when
     its segment misses the triangle's box or both ends lie strictly on one side of its plane.
     The front segments of crack c are ``front_segments[front_offsets[c]:front_offsets[c+1]]``.
@@ -450,12 +451,12 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
     copies of the pair ends, with the source's own terms hoisted out (its side of each
     triangle's plane too). The pairs then visit the runs that passed in the same order as
     before, so the weights are the same."""
-    m = offsets.shape[0] - 1
+    m = rows.shape[0]
     chunks = min(m, CHUNKS)
     most_pairs, most_runs = 0, 0
-    for p in range(m):
-        most_pairs = max(most_pairs, offsets[p + 1] - offsets[p])
-        most_runs = max(most_runs, candidate_offsets[p + 1] - candidate_offsets[p])
+    for q in range(m):
+        most_pairs = max(most_pairs, offsets[rows[q] + 1] - offsets[rows[q]])
+        most_runs = max(most_runs, candidate_offsets[q + 1] - candidate_offsets[q])
     longest = 0
     for g in range(group_start.shape[0] - 1):
         longest = max(longest, group_start[g + 1] - group_start[g])
@@ -466,36 +467,52 @@ def transparency_weights(offsets, indices, P, X, h_pair, candidate_offsets, cand
         length2 = np.empty(most_pairs)
         passed = np.empty((most_runs, most_pairs), np.bool_)
         sides = np.empty((most_runs, longest))  # the source's side of each triangle's plane
-        for p in range(chunk * m // chunks, (chunk + 1) * m // chunks):
-            first, runs = candidate_offsets[p], candidate_offsets[p + 1] - candidate_offsets[p]
-            if not source_mask[p] or runs == 0:
+        for q in range(chunk * m // chunks, (chunk + 1) * m // chunks):
+            out_lowered[q] = False
+            first, runs = candidate_offsets[q], candidate_offsets[q + 1] - candidate_offsets[q]
+            if runs == 0:
                 continue
-            base, count = offsets[p], offsets[p + 1] - offsets[p]
+            base, count = offsets[rows[q]], offsets[rows[q] + 1] - offsets[rows[q]]
             for a in range(count):
                 k = base + a
                 j = indices[k]
                 for c in range(3):
                     ends[c, a] = X[j, c]
-                    ends[3 + c, a] = X[j, c] - P[p, c]
+                    ends[3 + c, a] = X[j, c] - P[q, c]
                 pads[a] = 1e-6 * h_pair[k]
                 length2[a] = ends[3, a] * ends[3, a] + ends[4, a] * ends[4, a] \
                     + ends[5, a] * ends[5, a]
             for b in range(runs):
                 g = candidates[first + b]
-                if _run_rejects(P[p], count, g, slab, box, sphere, ends, pads, length2,
+                if _run_rejects(P[q], count, g, slab, box, sphere, ends, pads, length2,
                                 passed[b]):
                     for t in range(group_start[g], group_start[g + 1]):
-                        sides[b, t - group_start[g]] = plane[t, 0] * P[p, 0] \
-                            + plane[t, 1] * P[p, 1] + plane[t, 2] * P[p, 2] - plane[t, 3]
+                        sides[b, t - group_start[g]] = plane[t, 0] * P[q, 0] \
+                            + plane[t, 1] * P[q, 1] + plane[t, 2] * P[q, 2] - plane[t, 3]
             for a in range(count):
                 k = base + a
-                if weight_inout[k] > 0.0:
-                    _pair_weight(p, k, indices[k], P, X, h_pair, first, runs, candidates,
+                before = weight_inout[k]
+                if before > 0.0:
+                    _pair_weight(q, k, indices[k], P, X, h_pair, first, runs, candidates,
                                  passed, sides, a, group_start, plane, bounds, triangles,
-                                 triangle_crack,
-                                 front_segments, front_offsets, kappa, weight_inout,
-                                 cut_crack, cut_point, hit, grid_lo, grid_cell, grid_dims,
-                                 grid_start, grid_items)
+                                 triangle_crack, front_segments, front_offsets, kappa,
+                                 weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell,
+                                 grid_dims, grid_start, grid_items)
+                    if weight_inout[k] < before:
+                        out_lowered[q] = True
+
+
+@njit_parallel
+def row_reach(offsets, indices, raw, rows, P, X, out_reach):
+    """out_reach[q]: the length of the longest pair of source rows[q] (point P[q]) that still
+    couples (raw weight > 0), 0 if none does: how far its segments reach."""
+    for q in prange(rows.shape[0]):
+        p = rows[q]
+        longest = 0.0
+        for k in range(offsets[p], offsets[p + 1]):
+            if raw[k] > 0.0:
+                longest = max(longest, _distance(X[indices[k]], P[q]))
+        out_reach[q] = longest
 
 
 @njit(inline="always")
@@ -539,7 +556,7 @@ def _pair_weight(p, k, j, P, X, h_pair, first, runs, candidates, passed, sides, 
                  front_offsets,
                  kappa, weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell, grid_dims,
                  grid_start, grid_items):
-    """``transparency_weights`` for pair k = (p, j), the a-th of its source, over the runs
+    """``transparency_weights`` for pair k = (P[p], X[j]), the a-th of its source, over the runs
     ``passed`` left to it (``sides``: the source's side of their triangles' planes)."""
     best = weight_inout[k]
     r = _distance(X[j], P[p]) / h_pair[k]

@@ -69,27 +69,26 @@ def _front_grid(cracks: CrackSet, h: np.ndarray) -> tuple:
     return cracks.segment_grid(0.25 * KAPPA * h_max)
 
 
-def _segment_tests(offsets, indices, P, X, h_pair, cand_offsets, cand, cracks: CrackSet,
-                   sources, weights, cut_crack, cut_point, front_grid) -> None:
-    """``_kernels.transparency_weights`` with the runs of triangles of ``cracks``."""
+def _segment_tests(offsets, indices, rows, P, X, h_pair, cracks: CrackSet, reach, weights,
+                   cut_crack, cut_point, largest_h=None) -> np.ndarray:
+    """``_kernels.transparency_weights`` for the sources ``rows`` of a CSR (P (len(rows), 3)
+    their points, ``reach`` (len(rows),) how far their segments go) against the runs of
+    triangles of ``cracks``; returns the (len(rows),) bool mask of the rows whose weights
+    fell. ``largest_h`` sizes the front grid (default: the largest of ``h_pair``)."""
+    rows = np.ascontiguousarray(rows, np.int64)
+    P = np.ascontiguousarray(P, float).reshape(-1, 3)
+    lowered = np.zeros(len(rows), bool)
+    if len(rows) == 0 or len(cracks) == 0:
+        return lowered
+    cand_offsets, cand, _ = cracks.group_candidates(P, reach)
     groups = cracks.groups()
-    _kernels.transparency_weights(offsets, indices, P, X, h_pair, cand_offsets, cand,
+    _kernels.transparency_weights(offsets, indices, rows, P, X, h_pair, cand_offsets, cand,
                                   groups.start, groups.plane, groups.bounds, groups.slab,
                                   groups.box, groups.sphere, groups.triangles, groups.crack,
-                                  cracks.front_segments, cracks.front_offsets, KAPPA, sources,
-                                  weights, cut_crack, cut_point, *front_grid)
-
-
-def _candidate_csr(cracks: CrackSet, P: np.ndarray, reach: np.ndarray, rows: np.ndarray,
-                   m: int):
-    sub_offsets, sub_cand, has = cracks.group_candidates(P[rows], reach[rows])
-    counts = np.zeros(m, np.int64)
-    counts[rows] = np.diff(sub_offsets)
-    offsets = np.zeros(m + 1, np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    near = np.zeros(m, bool)
-    near[rows] = has
-    return offsets, sub_cand, near
+                                  cracks.front_segments, cracks.front_offsets, KAPPA, weights,
+                                  cut_crack, cut_point, lowered,
+                                  *_front_grid(cracks, h_pair if largest_h is None else largest_h))
+    return lowered
 
 
 def cut_pairs(cracks: CrackSet, offsets, indices, P, X, h_pair, reach, weights: np.ndarray,
@@ -102,11 +101,10 @@ def cut_pairs(cracks: CrackSet, offsets, indices, P, X, h_pair, reach, weights: 
     if len(cracks) == 0 or m == 0:
         return
     rows = np.arange(m) if sources is None else np.flatnonzero(sources)
-    cand_offsets, cand, near = _candidate_csr(cracks, P, np.broadcast_to(reach, (m,)), rows, m)
     if cuts is None:
         cuts = PairCuts.empty(len(indices))
-    _segment_tests(offsets, indices, P, X, h_pair, cand_offsets, cand, cracks, near, weights,
-                   cuts.crack, cuts.point, _front_grid(cracks, h_pair))
+    _segment_tests(offsets, indices, rows, P[rows], X, h_pair, cracks,
+                   np.broadcast_to(reach, (m,))[rows], weights, cuts.crack, cuts.point)
 
 
 def visible_from_anchor(nbr: Neighborhood, offsets: np.ndarray, nodes: np.ndarray,
@@ -196,48 +194,18 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
                                      support_radius[indices[pairs]], raw)
             touched.append(embedding.source()[moved])
     if len(rows) and len(cracks):
-        # this step's triangles against the pairs of the surfels near one only (a sub-CSR),
-        # each surfel searching only as far as its longest pair still uncut
+        # this step's triangles against the pairs of the surfels near one only, each surfel
+        # searching only as far as its longest pair still uncut
         probe = np.ascontiguousarray(visible_from(rows), float).reshape(-1, 3)
-        sub_offsets, pair = _sub_csr(offsets, rows)
-        local = np.repeat(np.arange(len(rows)), np.diff(sub_offsets))
-        length = np.where(raw[pair] > 0.0, np.linalg.norm(
-            rest_position[indices[pair]] - probe[local], axis=1), 0.0)
         reach = np.zeros(len(rows))
-        starts = np.flatnonzero(np.diff(local, prepend=-1))  # local is sorted: row runs
-        if len(starts):
-            reach[local[starts]] = np.maximum.reduceat(length, starts)
-        cand_offsets, cand, has = cracks.group_candidates(probe, reach)
-        has &= reach > 0.0
-        if has.any():
-            keep = np.flatnonzero(has)
-            cand_counts = cand_offsets[keep + 1] - cand_offsets[keep]
-            cand = cand[np.repeat(cand_offsets[keep] - np.cumsum(cand_counts) + cand_counts,
-                                  cand_counts) + np.arange(cand_counts.sum())]
-            cand_offsets = np.zeros(len(keep) + 1, np.int64)
-            np.cumsum(cand_counts, out=cand_offsets[1:])
-            rows, probe = rows[keep], probe[keep]
-            kept = has[local]
-            renumber = np.cumsum(has) - 1
-            pair, local = pair[kept], renumber[local[kept]]
-            counts = np.bincount(local, minlength=len(rows))
-            sub_offsets = np.zeros(len(rows) + 1, np.int64)
-            np.cumsum(counts, out=sub_offsets[1:])
-            sub_indices = indices[pair]
-            sub_raw = raw[pair]
-            # the kernel writes a pair's crack and crossing only where it lowers the weight
-            sub_crack, sub_point = np.full(len(pair), -1, np.int32), np.zeros((len(pair), 3))
-            _segment_tests(sub_offsets, sub_indices, probe, rest_position,
-                           support_radius[sub_indices], cand_offsets, cand, cracks,
-                           np.ones(len(rows), bool), sub_raw, sub_crack, sub_point,
-                           _front_grid(cracks, support_radius))
-            lowered = np.flatnonzero(sub_raw != raw[pair])
-            changed = pair[lowered]
-            raw[changed] = sub_raw[lowered]
-            if cuts is not None:
-                cuts.crack[changed] = sub_crack[lowered]
-                cuts.point[changed] = sub_point[lowered]
-            touched.append(rows[np.repeat(np.arange(len(rows)), counts)[lowered]])
+        _kernels.row_reach(offsets, indices, raw, rows, probe, rest_position, reach)
+        if cuts is None:
+            cuts = PairCuts.empty(len(indices))
+        # the kernel writes a pair's crack and crossing only where it lowers the weight
+        lowered = _segment_tests(offsets, indices, rows, probe, rest_position,
+                                 support_radius[indices], cracks, reach, raw, cuts.crack,
+                                 cuts.point, support_radius)
+        touched.append(rows[lowered])
     touched = np.unique(np.concatenate(touched))
     normalise(embedding, touched)
     return touched
