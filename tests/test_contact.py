@@ -403,41 +403,75 @@ def test_pieces_born_pressed_together_are_not_fired_apart():
     assert worst <= e0 * (1.0 + 1e-3), (worst, e0)
 
 
-def test_surfels_near_a_node_are_those_of_its_body_within_reach_in_order():
-    """The contact planes' surfel search (a kept grid of the surfels) finds exactly the
-    surfels of the node's body within its radius, in increasing order, also after surfels
-    were appended."""
+def _greedy_planes(X, spacing, positions, normals, planes, cosine):
+    """The reference selection: a node's surfel planes sorted by depth, the nearest kept,
+    then each next one whose normal differs from all kept (behind −spacing/4: skipped)."""
+    depth = (positions - X) @ np.eye(3) * normals
+    depth = depth.sum(axis=1)
+    kept_depth, kept_normal = [], []
+    for q in np.lexsort((np.arange(len(depth)), depth)):
+        if len(kept_depth) == planes:
+            break
+        if depth[q] < -0.25 * spacing:
+            continue
+        if all(float(n @ normals[q]) <= cosine for n in kept_normal):
+            kept_depth.append(max(depth[q], 0.0))
+            kept_normal.append(normals[q])
+    return kept_depth, kept_normal
+
+
+def test_surface_planes_from_the_surfel_grid_are_the_greedy_planes_of_the_surfels_in_reach():
+    """A node's contact planes (one scan of the kept surfel grid) are those of the surfels of
+    its body within its reach, chosen greedily by depth as a brute-force search and sort
+    chooses them, also after surfels were appended to the grid."""
     from types import SimpleNamespace
 
     from scipy.spatial import cKDTree
 
-    from phyxel.contact.surfel_grid import surfels_near
+    from phyxel.contact import _kernels
+    from phyxel.contact.surfel_grid import surfel_planes
 
     rng = np.random.default_rng(4)
     count = 20000
+
+    def normals(k):
+        n = rng.normal(size=(k, 3))
+        n[: k // 2] = [0.0, 0.0, 1.0]  # half of them on one face: ties in the normals
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
     surfels = SimpleNamespace(rest_position=rng.uniform(-1.0, 1.0, (count, 3)),
-                              body=rng.integers(0, 2, count), count=count)
+                              rest_normal=normals(count), body=rng.integers(0, 2, count),
+                              count=count)
     nodes = SimpleNamespace(rest_position=rng.uniform(-1.2, 1.2, (60, 3)),
-                            body=rng.integers(0, 2, 60))
+                            body=rng.integers(0, 2, 60), spacing=np.full(60, 0.05))
     world = SimpleNamespace(surfels=surfels, nodes=nodes, contact_grid=None, rereferences=0)
     rows = np.arange(0, 60, 2)
     reach = rng.uniform(0.1, 0.2, len(rows))
+    planes, cosine = _kernels.PLANES, _kernels.PLANE_COSINE
     for grow in (False, True):
         if grow:  # new surfels appended: the grid is extended
-            more = rng.uniform(-1.0, 1.0, (3000, 3))
-            surfels.rest_position = np.concatenate([surfels.rest_position, more])
+            surfels.rest_position = np.concatenate([surfels.rest_position,
+                                                    rng.uniform(-1.0, 1.0, (3000, 3))])
+            surfels.rest_normal = np.concatenate([surfels.rest_normal, normals(3000)])
             surfels.body = np.concatenate([surfels.body, rng.integers(0, 2, 3000)])
             surfels.count = len(surfels.body)
-        offsets, near = surfels_near(world, rows, reach)
+        depth = np.zeros((60, planes))
+        normal = np.zeros((60, planes, 3))
+        surfel_planes(world, rows, reach, planes, cosine, normal, depth)
         tree = cKDTree(surfels.rest_position)
-        found = 0
+        used, corners = 0, 0
         for s, i in enumerate(rows):
-            within = np.array(sorted(tree.query_ball_point(nodes.rest_position[i], reach[s])),
-                              np.int64)
-            within = within[surfels.body[within] == nodes.body[i]] if len(within) else within
-            np.testing.assert_array_equal(near[offsets[s]:offsets[s + 1]], within)
-            found += len(within)
-        assert found > 300
+            within = np.array(tree.query_ball_point(nodes.rest_position[i], reach[s]), np.int64)
+            within = within[surfels.body[within] == nodes.body[i]]
+            want_depth, want_normal = _greedy_planes(
+                nodes.rest_position[i], nodes.spacing[i], surfels.rest_position[within],
+                surfels.rest_normal[within], planes, cosine)
+            k = len(want_depth)
+            used, corners = used + k, corners + (k == planes)
+            np.testing.assert_allclose(depth[i, :k], want_depth, rtol=0, atol=1e-15)
+            np.testing.assert_array_equal(normal[i, :k], np.reshape(want_normal, (k, 3)))
+            assert np.isinf(depth[i, k:]).all() and not normal[i, k:].any()
+        assert used > len(rows) and corners > 0  # faces, edges and corners
         assert world.contact_grid.count == surfels.count
 
 

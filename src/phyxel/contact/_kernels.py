@@ -118,55 +118,6 @@ cosine (≈ 37°)."""
 
 
 @njit
-def select_planes(X, nodes, offsets, surfels, surfel_position, surfel_normal, spacing,
-                  out_normal, out_depth):
-    """The local surface of each node as up to PLANES tangent planes of its nearby surfels.
-
-    For node i = nodes[s] and its surfels k (CSR ``offsets``, ``surfels``), the plane of k is
-    at depth d_k = (p_k − X_i)·n_k below it (n_k the outward rest normal); surfels whose
-    plane lies behind the node (d_k < −spacing/4: the far sheet of a fracture face) do not
-    bound it. The nearest plane is kept, then the nearest ones whose normal differs from all
-    kept (cosine < PLANE_COSINE). out_normal (n, PLANES, 3), out_depth (n, PLANES) (inf:
-    unused); depths are clamped at 0."""
-    for s in range(nodes.shape[0]):
-        i = nodes[s]
-        k0 = offsets[s]
-        count = offsets[s + 1] - k0
-        depth = np.empty(count)
-        for q in range(count):
-            k = surfels[k0 + q]
-            depth[q] = ((surfel_position[k, 0] - X[i, 0]) * surfel_normal[k, 0]
-                        + (surfel_position[k, 1] - X[i, 1]) * surfel_normal[k, 1]
-                        + (surfel_position[k, 2] - X[i, 2]) * surfel_normal[k, 2])
-        order = np.argsort(depth)
-        kept = 0
-        for p in range(PLANES):
-            out_depth[i, p] = np.inf
-            for c in range(3):
-                out_normal[i, p, c] = 0.0
-        for q in range(count):
-            if kept == PLANES:
-                break
-            if depth[order[q]] < -0.25 * spacing[i]:
-                continue
-            k = surfels[k0 + order[q]]
-            distinct = True
-            for p in range(kept):
-                cosine = (out_normal[i, p, 0] * surfel_normal[k, 0]
-                          + out_normal[i, p, 1] * surfel_normal[k, 1]
-                          + out_normal[i, p, 2] * surfel_normal[k, 2])
-                if cosine > PLANE_COSINE:
-                    distinct = False
-                    break
-            if not distinct:
-                continue
-            out_depth[i, kept] = max(depth[order[q]], 0.0)
-            for c in range(3):
-                out_normal[i, kept, c] = surfel_normal[k, c]
-            kept += 1
-
-
-@njit
 def add_crack_planes(X, nodes, cand_offsets, cand, triangles, spacing, out_normal,
                      out_depth):
     """Add to the planes of each node i = nodes[s] the tangent plane of the closest point q

@@ -1,7 +1,7 @@
 """A rest-space grid of the surfels, for the contact surface planes of nodes.
 
-The contact stage asks, for the nodes near each crack update, which surfels of their body
-lie within SURFEL_SEARCH node spacings (``topology._surface_planes``). Building search trees
+The contact stage asks, for the nodes near each crack update, for the planes of the surfels of
+their body within SURFEL_SEARCH node spacings (``topology._surface_planes``). Building search trees
 over the surfels at every call cost 0.19 s with the paper's 250k surfels, a hundred times
 per frame while cracks run; the surfels' rest positions change only at a re-reference, and
 new fracture surfels only add to them. So the grid (surfels sorted by the key of their cell)
@@ -17,7 +17,7 @@ import numpy as np
 
 from phyxel.contact import _grid_kernels as _kernels
 
-__all__ = ["SurfelGrid", "surfels_near"]
+__all__ = ["SurfelGrid", "surfel_planes"]
 
 
 @dataclass
@@ -59,9 +59,12 @@ class SurfelGrid:
                    np.append(first, count).astype(np.int64), order.astype(np.int64))
 
 
-def surfels_near(world, nodes: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """CSR (offsets, surfels) of the surfels of each node's body within reach[s] of node
-    nodes[s], in increasing order (rest space)."""
+def surfel_planes(world, nodes: np.ndarray, reach: np.ndarray, planes: int, cosine: float,
+                  out_normal: np.ndarray, out_depth: np.ndarray) -> None:
+    """The surface planes of the nodes ``nodes`` (``_kernels.surfel_planes``: up to
+    ``planes`` of them, distinct above ``cosine``) from the surfels of each node's body
+    within reach[s] of node nodes[s] (rest space), into rows ``nodes`` of out_normal
+    (n, planes, 3) and out_depth (n, planes)."""
     surfels = world.surfels
     cell = float(max(reach.max(initial=0.0), 1e-12))
     grid = world.contact_grid
@@ -72,14 +75,9 @@ def surfels_near(world, nodes: np.ndarray, reach: np.ndarray) -> tuple[np.ndarra
             cell = grid.cell  # the same cells: only the new surfels get keys
         grid = world.contact_grid = SurfelGrid.build(surfels.rest_position, cell, version,
                                                      grid)
-    X = world.nodes.rest_position
-    node_body = world.nodes.body[nodes].astype(np.int64)
-    offsets = np.zeros(len(nodes) + 1, np.int64)
-    args = (X, nodes.astype(np.int64), np.ascontiguousarray(reach, float), node_body,
-            grid.cell, grid.keys, grid.starts, grid.order, surfels.rest_position,
-            surfels.body.astype(np.int64))
-    _kernels.points_near(*args, False, offsets, np.zeros(0, np.int64))
-    np.cumsum(offsets[1:], out=offsets[1:])
-    out = np.zeros(int(offsets[-1]), np.int64)
-    _kernels.points_near(*args, True, offsets, out)
-    return offsets, out
+    _kernels.surfel_planes(world.nodes.rest_position, nodes.astype(np.int64),
+                           np.ascontiguousarray(reach, float),
+                           world.nodes.body[nodes].astype(np.int64), grid.cell, grid.keys,
+                           grid.starts, grid.order, surfels.rest_position,
+                           surfels.rest_normal, surfels.body.astype(np.int64),
+                           world.nodes.spacing, planes, cosine, out_normal, out_depth)

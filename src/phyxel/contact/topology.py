@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
-from phyxel.contact.surfel_grid import surfels_near
+from phyxel.contact.surfel_grid import surfel_planes
 from phyxel.fracture.stage import all_cracks
 from phyxel.integrate._kernels import RIGID
 
@@ -231,12 +231,9 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
         depth = np.full((n, _kernels.PLANES), np.inf)
         normal = np.zeros((n, _kernels.PLANES, 3))
     depth[rows], normal[rows] = np.inf, 0.0
-    if surfels.count:
-        # every surfel of the node's body within its search radius, in surfel order
-        offsets, near = surfels_near(world, rows, SURFEL_SEARCH * nodes.spacing[rows])
-        _kernels.select_planes(nodes.rest_position, rows.astype(np.int64), offsets, near,
-                               surfels.rest_position, surfels.rest_normal, nodes.spacing,
-                               normal, depth)
+    if surfels.count:  # from the surfels of the node's body within its search radius
+        surfel_planes(world, rows, SURFEL_SEARCH * nodes.spacing[rows], _kernels.PLANES,
+                      _kernels.PLANE_COSINE, normal, depth)
     nbr = world.neighborhood
     cut = nbr.transparency_weight <= 0.0
     if cut.any() and world.crack_surfaces:
