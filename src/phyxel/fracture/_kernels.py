@@ -108,15 +108,13 @@ def hash_grid(centres, cell, size, out_cell, out_start, out_order):
 
 
 @njit_parallel
-def grid_candidates(points, reach, centres, radius, cells, cell, start, order, fill,
-                    offsets, out):
+def grid_candidates(points, reach, centres, radius, max_radius, cells, cell, start, order,
+                    fill, offsets, out):
     """Triangles whose bounding sphere comes within reach[p] of points[p], from the hash
-    grid (``hash_grid``). With fill = False, counts them into offsets[p + 1]; with fill = True
-    writes them to out[offsets[p]:offsets[p + 1]] in increasing order."""
+    grid (``hash_grid``); max_radius ≥ every radius. With fill = False, counts them into
+    offsets[p + 1]; with fill = True writes them to out[offsets[p]:offsets[p + 1]] in
+    increasing order."""
     size = start.shape[0] - 1
-    max_radius = 0.0
-    for t in range(radius.shape[0]):
-        max_radius = max(max_radius, radius[t])
     for p in prange(points.shape[0]):
         span = reach[p] + max_radius
         lo = np.empty(3, np.int64)

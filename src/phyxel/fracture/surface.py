@@ -149,8 +149,8 @@ class CrackSet:
             cell, cells, start, order = self._grid(0.5 * (float(reach.max()) + self.reach))
 
             def query(fill, offsets, out):
-                _kernels.grid_candidates(points, reach, self.centres, self.radii, cells, cell,
-                                         start, order, fill, offsets, out)
+                _kernels.grid_candidates(points, reach, self.centres, self.radii, self.reach,
+                                         cells, cell, start, order, fill, offsets, out)
         return _two_pass(m, query)
 
     def groups(self) -> TriangleGroups:
@@ -194,8 +194,8 @@ class CrackSet:
         cells, start, order = self._group_grids[cell]
 
         def query(fill, offsets, out):
-            _kernels.grid_candidates(points, reach, centres, radii, cells, cell, start, order,
-                                     fill, offsets, out)
+            _kernels.grid_candidates(points, reach, centres, radii, float(radii.max()), cells,
+                                     cell, start, order, fill, offsets, out)
         return _two_pass(m, query)
 
     def segment_grid(self, cell: float) -> tuple:
