@@ -173,12 +173,13 @@ def test_block_scan_and_hash_grid_find_the_same_candidates():
     assert len(cracks) <= 2048
     cell, cells, start, order = cracks._grid(float(reach.max()) + cracks.reach)
     grid_offsets = np.zeros(len(points) + 1, np.int64)
-    fracture_kernels.grid_candidates(points, reach, cracks.centres, cracks.radii, cells, cell,
-                                     start, order, False, grid_offsets, np.zeros(0, np.int64))
+    fracture_kernels.grid_candidates(points, reach, cracks.centres, cracks.radii, cracks.reach,
+                                     cells, cell, start, order, False, grid_offsets,
+                                     np.zeros(0, np.int64))
     np.cumsum(grid_offsets[1:].copy(), out=grid_offsets[1:])
     grid = np.zeros(grid_offsets[-1], np.int64)
-    fracture_kernels.grid_candidates(points, reach, cracks.centres, cracks.radii, cells, cell,
-                                     start, order, True, grid_offsets, grid)
+    fracture_kernels.grid_candidates(points, reach, cracks.centres, cracks.radii, cracks.reach,
+                                     cells, cell, start, order, True, grid_offsets, grid)
     np.testing.assert_array_equal(offsets, grid_offsets)
     np.testing.assert_array_equal(cand, grid)
     for p in range(len(points)):  # and both are the bounding-sphere test
