@@ -28,12 +28,14 @@ __all__ = ["FractureControl", "CrackSettings", "threshold_at", "node_thresholds"
 
 @dataclass(frozen=True)
 class CrackSettings:
-    """threshold [Pa] (NaN: the material's, textured), history γ (NaN: the material's) and
-    crack speed factor α [m/(Pa·s)] (NaN: the material's)."""
+    """threshold [Pa] (NaN: the material's, textured), history γ (NaN: the material's),
+    crack speed factor α [m/(Pa·s)] (NaN: the material's) and the painted curve the crack
+    started on (−1: none; its path steers the crack, ``painted_guide``)."""
 
     threshold: float = np.nan
     history: float = np.nan
     speed: float = np.nan
+    curve: int = -1
 
 
 @dataclass(frozen=True)
@@ -122,10 +124,10 @@ def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
 
 def register_crack(world, crack: int, painted: int) -> None:
     """Crack ``crack`` starts on painted curve ``painted`` (−1: none): it keeps the curve's
-    threshold and history."""
+    threshold, history and speed, and the curve steers it (``painted_guide``)."""
     if painted < 0:
         return
     samples = world.model.control.painted
     world.crack_settings[crack] = CrackSettings(float(samples.threshold[painted]),
                                                 float(samples.history[painted]),
-                                                float(samples.speed[painted]))
+                                                float(samples.speed[painted]), int(painted))

@@ -19,8 +19,10 @@ curves are just more samples; the cracks started on them end on each other's sur
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from phyxel.fracture.queries import boundary_gradient, project_to_boundary
 
@@ -32,9 +34,11 @@ class PaintedSamples:
     """All painted curves of a scene as sample points.
 
     point : (m, 3) rest positions on the surface [m]; normal : (m, 3) unit normals m of
-    the crack planes; curve : (m,) int index into the per-curve arrays; body : (c,) int;
+    the crack planes; tangent : (m, 3) the curve's unit tangent in the surface, ν × m
+    (so the inward normal is m × tangent); curve : (m,) int index into the per-curve arrays; body : (c,) int;
     threshold : (c,) [Pa]; history : (c,) γ, NaN = the material's; speed : (c,) α
-    [m/(Pa·s)] of the cracks started there; blocked : (m,) bool,
+    [m/(Pa·s)] of the cracks started there; ordered : (c,) bool, the curve's samples follow
+    it in order (a polyline or a path; not a plane's curve); blocked : (m,) bool,
     near a constrained node (never initiates); neighbours : CSR (offsets (m+1,), indices)
     of the nodes within the largest support radius (for the cheap stress bound)."""
 
@@ -48,10 +52,32 @@ class PaintedSamples:
     blocked: np.ndarray
     offsets: np.ndarray
     indices: np.ndarray
+    tangent: np.ndarray
+    ordered: np.ndarray
 
     @property
     def count(self) -> int:
         return len(self.point)
+
+    @cached_property
+    def curve_trees(self) -> dict[int, tuple[cKDTree, np.ndarray]]:
+        """Per curve a k-d tree of its samples and their rows (for ``nearest``)."""
+        out = {}
+        for c in np.unique(self.curve):
+            rows = np.flatnonzero(self.curve == c)
+            out[int(c)] = (cKDTree(self.point[rows]), rows)
+        return out
+
+    def nearest(self, curve: int, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sample of curve ``curve`` nearest to each rest point (k, 3): its row (k,),
+        and its place among the curve's samples (k,)."""
+        tree, rows = self.curve_trees[int(curve)]
+        _, index = tree.query(points)
+        return rows[index], index
+
+    def curve_rows(self, curve: int) -> np.ndarray:
+        """The rows of curve ``curve``'s samples, in order along it if ``ordered``."""
+        return self.curve_trees[int(curve)][1]
 
 
 def _polyline(points: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +118,8 @@ def sample_painted(specs_per_body, geometries, node_spacing: np.ndarray, surfels
     geometries : per body ``BodyGeometry`` (X = R x + offset); node_spacing : (b,) mean node
     spacing per body [m]; surfels, nodes : the initial state; tree : cKDTree of the node
     rest positions; speed_of(body, threshold) : α of a crack painted on the body."""
-    points, normals, curves, bodies, thresholds, histories, speeds = [], [], [], [], [], [], []
+    points, normals, tangents, curves, ordered = [], [], [], [], []
+    bodies, thresholds, histories, speeds = [], [], [], []
     for body, specs in enumerate(specs_per_body):
         geometry = geometries[body]
         R, offset = geometry.rotation, geometry.offset
@@ -117,11 +144,14 @@ def sample_painted(specs_per_body, geometries, node_spacing: np.ndarray, surfels
             ok = length > 1e-6  # a tangent along the normal (a plane touching the surface)
             points.append(p[ok])
             normals.append(m[ok] / length[ok, None])
+            along = np.cross(inward[ok], normals[-1])
+            tangents.append(along / np.linalg.norm(along, axis=1, keepdims=True))
             curves.append(np.full(int(ok.sum()), len(thresholds)))
             bodies.append(body)
             thresholds.append(spec.threshold)
             histories.append(np.nan if spec.history is None else spec.history)
             speeds.append(speed_of(body, spec.threshold))
+            ordered.append(spec.plane is None)
     if not points or sum(len(p) for p in points) == 0:
         return None
     point = np.concatenate(points)
@@ -136,4 +166,5 @@ def sample_painted(specs_per_body, geometries, node_spacing: np.ndarray, surfels
     return PaintedSamples(point, np.concatenate(normals), np.concatenate(curves),
                           np.asarray(bodies, np.int64), np.asarray(thresholds, float),
                           np.asarray(histories, float), np.asarray(speeds, float),
-                          blocked | (counts == 0), offsets, indices)
+                          blocked | (counts == 0), offsets, indices, np.concatenate(tangents),
+                          np.asarray(ordered, bool))

@@ -30,6 +30,8 @@ from phyxel.fracture.front import (
     sweep_triangles,
 )
 from phyxel.fracture.initiation import Site, find_sites, new_front
+from phyxel.fracture.painted_guide import follow as follow_painted
+from phyxel.fracture.painted_guide import steer as steer_painted
 from phyxel.fracture.propagation import classify, propagate_all
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
@@ -128,7 +130,9 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         speeds.append(crack_speed(world, f.crack, material))
         histories.append(crack_history(world, f.crack, material))
         smoothing.append(float(spacing[rows].mean()))
+    stress, guide = steer_painted(world, fronts, stress, spacing, histories)
     olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
+    follow_painted(world, fronts, guide, spacing)
     kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
     moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
     if not moving:
