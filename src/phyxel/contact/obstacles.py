@@ -5,8 +5,11 @@ projectile or a press; nodes feel it through the relative velocity (damping, fri
 
 Penalty contact after O'Brien and Hodgins 1999 as used by Pauly et al. 2005, §5. The spring is
 set from the time step (ω_c = 0.3/Δt per unit mass) so contact never limits stability and the
-resting penetration stays far below a node spacing; the damper is critical for ω_c scaled by
-``restitution_damping``.
+resting penetration stays far below a node spacing. The obstacles' damper acts on approach
+only (so it never pulls a leaving node back) and is critical (OBSTACLE_DAMPING_RATIO = 1):
+the normal restitution of a node then is e = exp(−ζ/√(1−ζ²) · atan(√(1−ζ²)/ζ)) → 1/e ≈ 0.37
+as ζ → 1 (a damped quarter swing in, an undamped one out), whatever the node's mass or speed:
+a chip falling on the ground bounces to 1/e² ≈ 14% of its height, not 50–80% as with ζ = 0.2.
 """
 
 from __future__ import annotations
@@ -17,12 +20,25 @@ import numpy as np
 
 from phyxel.contact import _kernels
 
-__all__ = ["ObstacleSet", "obstacle_forces"]
+__all__ = ["ObstacleSet", "obstacle_forces", "obstacle_restitution"]
 
 CONTACT_OMEGA_DT = 0.3
 """Contact spring frequency × Δt."""
 CONTACT_DAMPING_RATIO = 0.2
-"""Fraction of critical damping in the normal direction (some bounce remains)."""
+"""Fraction of critical damping in the normal direction between fragments (some bounce
+remains)."""
+OBSTACLE_DAMPING_RATIO = 1.0
+"""Fraction of critical damping of the obstacles' normal damper, on approach only: a
+restitution of 1/e ≈ 0.37 (``obstacle_restitution``)."""
+
+
+def obstacle_restitution(ratio: float = OBSTACLE_DAMPING_RATIO) -> float:
+    """Normal restitution of a node on an obstacle with an approach-only damper of damping
+    ratio ζ ≤ 1 (the closed form of the module docstring; ζ = 1 is its limit 1/e)."""
+    if ratio >= 1.0:
+        return float(np.exp(-1.0))
+    root = np.sqrt(1.0 - ratio * ratio)
+    return float(np.exp(-ratio / root * np.arctan2(root, ratio)))
 
 
 @dataclass(frozen=True)
@@ -97,5 +113,5 @@ def obstacle_forces(nodes, obstacles: ObstacleSet, dt: float, out_force: np.ndar
         nodes.rest_position, nodes.displacement, nodes.velocity, nodes.mass,
         nodes.contact_radius, nodes.constraint,
         obstacles.kind, geometry, velocity, obstacles.friction, omega * omega,
-        2.0 * CONTACT_DAMPING_RATIO * omega, dt, out_force,
+        2.0 * OBSTACLE_DAMPING_RATIO * omega, dt, out_force,
     )

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import os as _os
-
 import numpy as np
 
 from phyxel.fracture.front import CrackFront, tangents
@@ -122,7 +120,7 @@ def steer(world, fronts: list[CrackFront], stress: np.ndarray, spacing: np.ndarr
             g = _ahead(painted, curve, sample[over], place[over], g, previous,
                        spacing[rows][over])
         f.direction[over] = g * np.where(size > 0, size, 1.0)[:, None]
-        if geometric and not _os.environ.get("NOACROSS"):
+        if geometric:
             if out is stress:
                 out = stress.copy()
             mo = m[over]
