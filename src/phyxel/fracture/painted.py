@@ -35,10 +35,11 @@ class PaintedSamples:
 
     point : (m, 3) rest positions on the surface [m]; normal : (m, 3) unit normals m of
     the crack planes; tangent : (m, 3) the curve's unit tangent in the surface, ν × m
-    (so the inward normal is m × tangent); curve : (m,) int index into the per-curve arrays; body : (c,) int;
-    threshold : (c,) [Pa]; history : (c,) γ, NaN = the material's; speed : (c,) α
-    [m/(Pa·s)] of the cracks started there; ordered : (c,) bool, the curve's samples follow
-    it in order (a polyline or a path; not a plane's curve); blocked : (m,) bool,
+    (so the inward normal is m × tangent); curve : (m,) int index into the per-curve
+    arrays; body : (c,) int; threshold : (c,) [Pa]; history : (c,) γ, NaN = the
+    material's; speed : (c,) α [m/(Pa·s)] of the cracks started there; ordered : (c,)
+    bool, the curve's samples follow it in order (a polyline or a path; not a plane's
+    curve); blocked : (m,) bool,
     near a constrained node (never initiates); neighbours : CSR (offsets (m+1,), indices)
     of the nodes within the largest support radius (for the cheap stress bound)."""
 
