@@ -13,11 +13,12 @@ direction in the history blend d̄ = γ d_prev + (1 − γ) d (``propagation.ble
 so γ weighs the painted path against the stress, as it weighs a crack's own path against
 the stress elsewhere:
 
-- γ = 1: the crack is purely geometric and follows the painted surface. Its driving stress
-  is the stress across that surface, σ_mm = mᵀ S m (the one that started it, against the
-  curve's threshold), and its nodes are put back onto the surface after every step (the
-  plane of the nearest sample: a crack turning a corner of a polyline, or following a
-  curved path, does not keep the error of its last step).
+- γ = 1: the crack is purely geometric and follows the painted surface; its nodes are put
+  back onto the surface after every step (``_off_polyline``: a crack turning a corner of a
+  polyline, or following a curved path, does not keep the error of its last step). It
+  grows where λ₁ exceeds the curve's threshold, as any crack. (Reading the stress across
+  the surface, σ_mm = mᵀ S m, instead wrinkled the crack surface of the bent bar of
+  ``test_control``: a quarter of its area faced more than 25° off the painted plane.)
 - γ < 1: the stress pulls the crack away from the painted path, by (1 − γ).
 
 Away from its curve (past its end, or pulled away by the stress) a painted crack grows as
@@ -77,16 +78,16 @@ def _inner(painted, curve: int, place: np.ndarray) -> np.ndarray:
 def steer(world, fronts: list[CrackFront], stress: np.ndarray, spacing: np.ndarray,
           histories: list[float]) -> tuple[np.ndarray, Guidance | None]:
     """Before the fronts propagate: at the nodes over their painted curve, the last
-    direction becomes the painted surface's direction m × t, and at γ = 1 the stress the
-    node reads becomes the stress across the surface, σ_mm m mᵀ (its largest eigenvalue is
-    σ_mm, along m). ``stress`` (k, 6) and ``spacing`` (k,) are per crack node, in front
-    order; ``histories`` per front. Returns the stress (a copy if changed) and what
-    ``follow`` needs (None: no painted front)."""
+    direction is put on the painted surface (its part across it removed; none yet: m × t,
+    outwards) and, along an ordered curve, turned toward the curve ahead (``_ahead``).
+    ``stress`` (k, 6) and ``spacing`` (k,) are per crack node, in front order;
+    ``histories`` per front. Returns the stress (unchanged) and what ``follow`` needs
+    (None: no painted front)."""
     painted = _painted(world)
     if painted is None or not world.crack_settings:
         return stress, None
     guide = Guidance([], [], [])
-    out = stress
+    out = stress  # (the stress is read as it is; see the module docstring)
     start = 0
     for index, f in enumerate(fronts):
         rows = slice(start, start + f.count)
@@ -120,18 +121,6 @@ def steer(world, fronts: list[CrackFront], stress: np.ndarray, spacing: np.ndarr
             g = _ahead(painted, curve, sample[over], place[over], g, previous,
                        spacing[rows][over])
         f.direction[over] = g * np.where(size > 0, size, 1.0)[:, None]
-        if geometric:
-            if out is stress:
-                out = stress.copy()
-            mo = m[over]
-            across = _across(stress[rows][over], mo)
-            # tiny where compressed: no opening, the node arrests, and m stays its direction
-            lam = np.maximum(across, 1e-12)[:, None]
-            block = out[rows]
-            block[over] = lam * np.column_stack([mo[:, 0] ** 2, mo[:, 1] ** 2, mo[:, 2] ** 2,
-                                                 mo[:, 1] * mo[:, 2], mo[:, 0] * mo[:, 2],
-                                                 mo[:, 0] * mo[:, 1]])
-            out[rows] = block
     return out, (guide if guide.fronts else None)
 
 
@@ -205,14 +194,6 @@ def _off_polyline(painted, curve: int, sample: np.ndarray, place: np.ndarray,
         better = ok & (length < size)
         best[better], size[better] = off[better], length[better]
     return np.where(np.isfinite(size)[:, None], best, 0.0)
-
-
-def _across(stress: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """(k,) σ_mm = mᵀ S m of Voigt stresses (k, 6) (xx yy zz yz xz xy)."""
-    return (stress[:, 0] * m[:, 0] ** 2 + stress[:, 1] * m[:, 1] ** 2
-            + stress[:, 2] * m[:, 2] ** 2 + 2 * (stress[:, 3] * m[:, 1] * m[:, 2]
-                                                 + stress[:, 4] * m[:, 0] * m[:, 2]
-                                                 + stress[:, 5] * m[:, 0] * m[:, 1]))
 
 
 def follow(world, fronts: list[CrackFront], guide: Guidance | None,
