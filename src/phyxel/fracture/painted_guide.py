@@ -7,11 +7,15 @@ of the curve's tangent and ν, ``phyxel.fracture.painted``). A crack node of a c
 on the curve is *over its curve* when it lies within GUIDE_REACH local node spacings of that
 plane, at the curve's nearest sample, and not past the curve's end by more than that.
 
-There, the painted surface gives the crack's geometric direction g = m × t (t the front's
-tangent, oriented along the node's last direction): it takes the place of the last
-direction in the history blend d̄ = γ d_prev + (1 − γ) d (``propagation.blend_directions``),
-so γ weighs the painted path against the stress, as it weighs a crack's own path against
-the stress elsewhere:
+There, the crack's last direction is put on the painted surface (its part across the
+surface removed) and its part along the curve is turned toward the curve AHEAD node
+spacings on (``_ahead``: which way along the curve, the last direction tells; the samples'
+tangents and planes cannot, they jump at a polyline's corner). A node without a last
+direction yet takes m × t (t the front's tangent), outwards. This painted direction takes
+the place of the last direction in the history blend d̄ = γ d_prev + (1 − γ) d
+(``propagation.blend_directions``), so γ weighs the painted path against the stress, as it
+weighs a crack's own path against the stress elsewhere. (Taking m × t at every node instead
+folded the fronts: a front's tangent is noisy, and the fold fed itself.)
 
 - γ = 1: the crack is purely geometric and follows the painted surface; its nodes are put
   back onto the surface after every step (``_off_polyline``: a crack turning a corner of a
