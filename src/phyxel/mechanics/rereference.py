@@ -21,7 +21,9 @@ when the plastic strain that flowed since its last re-reference grows past its m
   moment matrices, shape functions and stabilisation follow; nodes that now see too few
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
 * surfels move to their world positions and normals and grow by their largest tangential
-  stretch (so a stretched surface stays closed); the body's inside test becomes the
+  stretch, both from the whole derivative of the map that moves them; a surfel that would
+  grow past 1.5 times its body's surfel size is split into several
+  (``sampling.surfel_stretch``), so a stretched surface stays closed; the body's inside test becomes the
   point-set surface of its boundary surfels (``geometry.point_shape``).
 
 Limitation: crack surfaces live in rest space and open into two faces, so they cannot be
@@ -41,10 +43,11 @@ from phyxel.geometry.point_shape import PointSetShape
 from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.ductile import accumulated_drawn_strain, ductile_stage
 from phyxel.mechanics.forces import displacement_gradients
-from phyxel.mls.embedding import deform, point_gradient
+from phyxel.mls.embedding import Embedding, append_embedding
 from phyxel.model import BodyGeometry
 from phyxel.sampling.rebuild import rebuild_derived
 from phyxel.sampling.stretch import fill_stretched_gaps
+from phyxel.sampling.surfel_stretch import carry_surfels
 from phyxel.state import SHEET_BOUNDARY
 
 __all__ = ["rereference_stage", "rereference", "strain_norm", "plastic_flow",
@@ -203,6 +206,12 @@ def _pushed_elastic_strain(F: np.ndarray, elastic: np.ndarray, params: np.ndarra
     return (sigma - lam / (3.0 * lam + 2.0 * mu) * trace * eye) / (2.0 * mu)
 
 
+def _empty_embedding(rows: int) -> Embedding:
+    """The embedding of ``rows`` points with no pairs (rows that are embedded next)."""
+    return Embedding(np.zeros(rows + 1, np.int64), np.zeros(0, np.int32), np.zeros(0),
+                     np.zeros(0))
+
+
 def rereference(world, bodies: list[int]) -> None:
     """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
     settle_surfel_cuts(world)  # the surfels move with the field of this step's cracks
@@ -218,19 +227,15 @@ def rereference(world, bodies: list[int]) -> None:
     # surfels first: they are carried by the old field
     chosen = np.flatnonzero(np.isin(surfels.body, bodies))
     if len(chosen):
-        x, n = deform(world.embedding, surfels.rest_position, surfels.rest_normal,
-                      nodes.rest_position, nodes.displacement, G)
-        Fs = point_gradient(world.embedding, G)[chosen]
-        normal = surfels.rest_normal[chosen]
-        helper = np.where(np.abs(normal[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        t1 = np.cross(normal, helper)
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        t2 = np.cross(normal, t1)
-        tangent = np.einsum("kab,kbc->kac", Fs, np.stack([t1, t2], axis=2))
-        stretch = np.linalg.svd(tangent, compute_uv=False)[:, 0]
-        surfels.rest_position[chosen] = x[chosen]
-        surfels.rest_normal[chosen] = n[chosen]
-        surfels.radius[chosen] *= np.maximum(stretch, 1.0)
+        carried = carry_surfels(world, chosen, G)
+        row = carried.pop("row")
+        kept = row >= 0
+        for key in ("rest_position", "rest_normal", "radius"):
+            getattr(surfels, key)[row[kept]] = carried[key][kept]
+        if not kept.all():
+            added = surfels.append(**{key: value[~kept] for key, value in carried.items()})
+            world.embedding = append_embedding(world.embedding, _empty_embedding(len(added)))
+            chosen = np.concatenate([chosen, added])
     old_rest = nodes.rest_position.copy()
     smooth = _smooth_positions(world, G)[rows]
     x = nodes.rest_position[rows] + nodes.displacement[rows]

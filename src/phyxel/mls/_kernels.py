@@ -588,3 +588,64 @@ def rows_with_any(offsets, indices, mask, out):
             if mask[indices[k]]:
                 out[p] = True
                 break
+
+
+@njit
+def weight_slope(r):
+    """dω/dr = −12 r (1 − r)² for r < 1, else 0 (the derivative of :func:`weight`)."""
+    if r >= 1.0:
+        return 0.0
+    s = 1.0 - r
+    return -12.0 * r * s * s
+
+
+@njit_parallel
+def point_jacobians(offsets, indices, raw, P, X, h, u, G, out_J):
+    """The whole derivative of the embedding map at points P (m, 3):
+    x(P) = P + Σ_j w_j(P) (u_j + G_j (P − X_j)) with w_j = raw_j / Σ_k raw_k gives
+    J = I + Σ_j w_j G_j + Σ_j (u_j + G_j (P − X_j)) ⊗ ∇w_j,
+    ∇w_j = (∇raw_j − w_j Σ_k ∇raw_k) / Σ_k raw_k, ∇raw_j = c_j ω'(d_j/h_j) / h_j (P − X_j)/d_j,
+    c_j = raw_j / ω(d_j/h_j) the pair's transparency factor, taken as locally constant.
+    The first two terms are :func:`point_gradients`' F; the last is where the nodes' Taylor
+    expansions disagree (a kink in the field), which F alone does not see. out_J (m, 3, 3)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        start, stop = offsets[p], offsets[p + 1]
+        for a in range(3):
+            for b in range(3):
+                out_J[p, a, b] = 1.0 if a == b else 0.0
+        total = 0.0
+        for k in range(start, stop):
+            total += raw[k]
+        if total <= 0.0:
+            continue
+        sum_grad = np.zeros(3)
+        grad = np.zeros((stop - start, 3))
+        value = np.zeros((stop - start, 3))
+        for k in range(start, stop):
+            j = indices[k]
+            r = np.empty(3)
+            for a in range(3):
+                r[a] = P[p, a] - X[j, a]
+            d = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+            wk = raw[k] / total
+            for a in range(3):
+                value[k - start, a] = u[j, a] + G[j, a, 0] * r[0] + G[j, a, 1] * r[1] \
+                    + G[j, a, 2] * r[2]
+                for b in range(3):
+                    out_J[p, a, b] += wk * G[j, a, b]
+            if stop - start == 1 or d <= 0.0:
+                continue
+            base = weight(d / h[j])
+            if base <= 0.0:
+                continue
+            slope = raw[k] / base * weight_slope(d / h[j]) / (h[j] * d)
+            for a in range(3):
+                grad[k - start, a] = slope * r[a]
+                sum_grad[a] += slope * r[a]
+        for k in range(start, stop):
+            wk = raw[k] / total
+            for b in range(3):
+                gw = (grad[k - start, b] - wk * sum_grad[b]) / total
+                for a in range(3):
+                    out_J[p, a, b] += value[k - start, a] * gw

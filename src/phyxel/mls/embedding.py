@@ -14,7 +14,8 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Embedding", "build_embedding", "deform", "append_embedding", "point_gradient"]
+__all__ = ["Embedding", "build_embedding", "deform", "append_embedding", "point_gradient",
+           "point_jacobian"]
 
 
 @dataclass
@@ -145,4 +146,22 @@ def point_gradient(embedding: Embedding, gradient: np.ndarray) -> np.ndarray:
     out = np.empty((len(embedding.offsets) - 1, 3, 3))
     _kernels.point_gradients(embedding.offsets, embedding.indices, embedding.weight, gradient,
                              out)
+    return out
+
+
+def point_jacobian(embedding: Embedding, points: np.ndarray, rest_position: np.ndarray,
+                   support_radius: np.ndarray, displacement: np.ndarray,
+                   gradient: np.ndarray) -> np.ndarray:
+    """(m, 3, 3) float64 the whole derivative ∂x/∂P of the map that moves the embedded
+    rest-space points ``points`` (:func:`deform`), weight gradients included
+    (``_kernels.point_jacobians``). Where the nodes' first-order expansions agree it is
+    :func:`point_gradient`'s F; where they do not (the kink where a drawn rod leaves a rigid
+    grip) neighbouring points spread further apart than F says. A surfel re-sized by F there
+    falls short of its neighbours a little at every re-reference of a highly plastic body,
+    and the shortfalls compound into holes (``scenes/bubble_gum.toml``: 1.08 at the 99th
+    percentile per re-reference)."""
+    out = np.empty((len(embedding.offsets) - 1, 3, 3))
+    _kernels.point_jacobians(embedding.offsets, embedding.indices, embedding.raw,
+                             np.ascontiguousarray(points, np.float64), rest_position,
+                             support_radius, displacement, gradient, out)
     return out
