@@ -22,9 +22,9 @@ when the plastic strain that flowed since its last re-reference grows past its m
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
 * surfels move to their world positions and normals and grow by their largest tangential
   stretch, both from the whole derivative of the map that moves them; a surfel that would
-  grow past 1.5 times its body's surfel size is split into several
-  (``sampling.surfel_stretch``), so a stretched surface stays closed; the body's inside test becomes the
-  point-set surface of its boundary surfels (``geometry.point_shape``).
+  grow past 1.5 times its body's largest initial radius is split into several
+  (``sampling.surfel_stretch``), so a stretched surface stays closed; the body's inside
+  test becomes the point-set surface of its boundary surfels (``geometry.point_shape``).
 
 Limitation: crack surfaces live in rest space and open into two faces, so they cannot be
 carried to a new rest shape by one deformation field. A body with cracks no longer
