@@ -21,8 +21,7 @@ when the plastic strain that flowed since its last re-reference grows past its m
   moment matrices, shape functions and stabilisation follow; nodes that now see too few
   neighbours are resampled (§4: "strong deformations ... require a dynamic adaptation");
 * surfels move to their world positions and normals and grow by their largest tangential
-  stretch, both from the whole derivative of the map that moves them; a surfel that would
-  grow past 1.5 times its body's largest initial radius is split into several
+  stretch, both from the whole derivative of the map that moves them
   (``sampling.surfel_stretch``), so a stretched surface stays closed; the body's inside
   test becomes the point-set surface of its boundary surfels (``geometry.point_shape``).
 
@@ -43,7 +42,6 @@ from phyxel.geometry.point_shape import PointSetShape
 from phyxel.mechanics import _kernels as mech
 from phyxel.mechanics.ductile import accumulated_drawn_strain, ductile_stage
 from phyxel.mechanics.forces import displacement_gradients
-from phyxel.mls.embedding import Embedding, append_embedding
 from phyxel.model import BodyGeometry
 from phyxel.sampling.rebuild import rebuild_derived
 from phyxel.sampling.stretch import fill_stretched_gaps
@@ -206,12 +204,6 @@ def _pushed_elastic_strain(F: np.ndarray, elastic: np.ndarray, params: np.ndarra
     return (sigma - lam / (3.0 * lam + 2.0 * mu) * trace * eye) / (2.0 * mu)
 
 
-def _empty_embedding(rows: int) -> Embedding:
-    """The embedding of ``rows`` points with no pairs (rows that are embedded next)."""
-    return Embedding(np.zeros(rows + 1, np.int64), np.zeros(0, np.int32), np.zeros(0),
-                     np.zeros(0))
-
-
 def rereference(world, bodies: list[int]) -> None:
     """Make the current shape of ``bodies`` their rest shape (see the module docstring)."""
     settle_surfel_cuts(world)  # the surfels move with the field of this step's cracks
@@ -227,15 +219,10 @@ def rereference(world, bodies: list[int]) -> None:
     # surfels first: they are carried by the old field
     chosen = np.flatnonzero(np.isin(surfels.body, bodies))
     if len(chosen):
-        carried = carry_surfels(world, chosen, G)
-        row = carried.pop("row")
-        kept = row >= 0
-        for key in ("rest_position", "rest_normal", "radius"):
-            getattr(surfels, key)[row[kept]] = carried[key][kept]
-        if not kept.all():
-            added = surfels.append(**{key: value[~kept] for key, value in carried.items()})
-            world.embedding = append_embedding(world.embedding, _empty_embedding(len(added)))
-            chosen = np.concatenate([chosen, added])
+        x, n, r = carry_surfels(world, chosen, G)
+        surfels.rest_position[chosen] = x
+        surfels.rest_normal[chosen] = n
+        surfels.radius[chosen] = r
     old_rest = nodes.rest_position.copy()
     smooth = _smooth_positions(world, G)[rows]
     x = nodes.rest_position[rows] + nodes.displacement[rows]
