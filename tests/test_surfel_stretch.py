@@ -13,7 +13,7 @@ from phyxel import Simulation
 from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls.embedding import build_embedding, deform, point_gradient, point_jacobian
 from phyxel.render.coverage import covered
-from phyxel.render.splat_frame import splat_frame, tangent_axes
+from phyxel.render.splat_frame import splat_frame
 from phyxel.scene import Scene
 
 ROD = """
