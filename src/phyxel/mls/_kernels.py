@@ -619,19 +619,22 @@ def point_jacobians(offsets, indices, raw, P, X, h, u, G, out_J):
             total += raw[k]
         if total <= 0.0:
             continue
+        # one pass: Σ_j v_j ⊗ ∇w_j = (Σ_j v_j ⊗ g_j − (Σ_j w_j v_j) ⊗ Σ_j g_j) / Σ raw,
+        # v_j = u_j + G_j r_j, g_j = ∇raw_j
+        outer = np.zeros((3, 3))
+        mean = np.zeros(3)
         sum_grad = np.zeros(3)
-        grad = np.zeros((stop - start, 3))
-        value = np.zeros((stop - start, 3))
+        value = np.zeros(3)
+        r = np.zeros(3)
         for k in range(start, stop):
             j = indices[k]
-            r = np.empty(3)
             for a in range(3):
                 r[a] = P[p, a] - X[j, a]
             d = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
             wk = raw[k] / total
             for a in range(3):
-                value[k - start, a] = u[j, a] + G[j, a, 0] * r[0] + G[j, a, 1] * r[1] \
-                    + G[j, a, 2] * r[2]
+                value[a] = u[j, a] + G[j, a, 0] * r[0] + G[j, a, 1] * r[1] + G[j, a, 2] * r[2]
+                mean[a] += wk * value[a]
                 for b in range(3):
                     out_J[p, a, b] += wk * G[j, a, b]
             if stop - start == 1 or d <= 0.0:
@@ -640,12 +643,10 @@ def point_jacobians(offsets, indices, raw, P, X, h, u, G, out_J):
             if base <= 0.0:
                 continue
             slope = raw[k] / base * weight_slope(d / h[j]) / (h[j] * d)
-            for a in range(3):
-                grad[k - start, a] = slope * r[a]
-                sum_grad[a] += slope * r[a]
-        for k in range(start, stop):
-            wk = raw[k] / total
             for b in range(3):
-                gw = (grad[k - start, b] - wk * sum_grad[b]) / total
+                sum_grad[b] += slope * r[b]
                 for a in range(3):
-                    out_J[p, a, b] += value[k - start, a] * gw
+                    outer[a, b] += value[a] * slope * r[b]
+        for a in range(3):
+            for b in range(3):
+                out_J[p, a, b] += (outer[a, b] - mean[a] * sum_grad[b]) / total

@@ -58,6 +58,18 @@ def _tangents(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t1, np.cross(normal, t1)
 
 
+def _largest_stretch(tangent: np.ndarray) -> np.ndarray:
+    """(k,) the largest singular value of each 3 × 2 matrix [a b]: the root of the larger
+    eigenvalue of its 2 × 2 Gram matrix, in closed form (numpy's batched SVD was most of a
+    re-reference's surfel cost)."""
+    a, b = tangent[:, :, 0], tangent[:, :, 1]
+    aa = np.einsum("ka,ka->k", a, a)
+    bb = np.einsum("ka,ka->k", b, b)
+    ab = np.einsum("ka,ka->k", a, b)
+    half = 0.5 * (aa + bb)
+    return np.sqrt(half + np.sqrt(np.maximum(0.25 * (aa - bb) ** 2 + ab * ab, 0.0)))
+
+
 def _largest_radius(world) -> np.ndarray:
     """(bodies,) the largest radius a carried surfel of each body grows to: CLAMP times the
     90th percentile of its surfels' radii when it was first carried (its initial sampling;
@@ -87,8 +99,8 @@ def carry_surfels(world, rows: np.ndarray,
     t1, t2 = _tangents(normal)
     frame = np.stack([t1, t2], axis=2)
     tangent = np.einsum("kab,kbc->kac", J, frame)
-    stretch = np.linalg.norm(tangent, ord=2, axis=(1, 2))
-    bound = CAP * np.linalg.norm(np.einsum("kab,kbc->kac", F, frame), ord=2, axis=(1, 2))
+    stretch = _largest_stretch(tangent)
+    bound = CAP * _largest_stretch(np.einsum("kab,kbc->kac", F, frame))
     stretch = np.minimum(stretch, bound)
     largest = _largest_radius(world)[surfels.body[rows]]
     new_radius = np.minimum(radius * np.maximum(stretch, 1.0), np.maximum(radius, largest))
