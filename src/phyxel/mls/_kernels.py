@@ -677,3 +677,65 @@ def rows_with_any(offsets, indices, mask, out):
             if mask[indices[k]]:
                 out[p] = True
                 break
+
+
+@njit
+def weight_slope(r):
+    """dω/dr = −12 r (1 − r)² for r < 1, else 0 (the derivative of :func:`weight`)."""
+    if r >= 1.0:
+        return 0.0
+    s = 1.0 - r
+    return -12.0 * r * s * s
+
+
+@njit_parallel
+def point_jacobians(offsets, indices, raw, P, X, h, u, G, out_J):
+    """The whole derivative of the embedding map at points P (m, 3):
+    x(P) = P + Σ_j w_j(P) (u_j + G_j (P − X_j)) with w_j = raw_j / Σ_k raw_k gives
+    J = I + Σ_j w_j G_j + Σ_j (u_j + G_j (P − X_j)) ⊗ ∇w_j,
+    ∇w_j = (∇raw_j − w_j Σ_k ∇raw_k) / Σ_k raw_k, ∇raw_j = c_j ω'(d_j/h_j) / h_j (P − X_j)/d_j,
+    c_j = raw_j / ω(d_j/h_j) the pair's transparency factor, taken as locally constant.
+    The first two terms are :func:`point_gradients`' F; the last is where the nodes' Taylor
+    expansions disagree (a kink in the field), which F alone does not see. out_J (m, 3, 3)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        start, stop = offsets[p], offsets[p + 1]
+        for a in range(3):
+            for b in range(3):
+                out_J[p, a, b] = 1.0 if a == b else 0.0
+        total = 0.0
+        for k in range(start, stop):
+            total += raw[k]
+        if total <= 0.0:
+            continue
+        # one pass: Σ_j v_j ⊗ ∇w_j = (Σ_j v_j ⊗ g_j − (Σ_j w_j v_j) ⊗ Σ_j g_j) / Σ raw,
+        # v_j = u_j + G_j r_j, g_j = ∇raw_j
+        outer = np.zeros((3, 3))
+        mean = np.zeros(3)
+        sum_grad = np.zeros(3)
+        value = np.zeros(3)
+        r = np.zeros(3)
+        for k in range(start, stop):
+            j = indices[k]
+            for a in range(3):
+                r[a] = P[p, a] - X[j, a]
+            d = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+            wk = raw[k] / total
+            for a in range(3):
+                value[a] = u[j, a] + G[j, a, 0] * r[0] + G[j, a, 1] * r[1] + G[j, a, 2] * r[2]
+                mean[a] += wk * value[a]
+                for b in range(3):
+                    out_J[p, a, b] += wk * G[j, a, b]
+            if stop - start == 1 or d <= 0.0:
+                continue
+            base = weight(d / h[j])
+            if base <= 0.0:
+                continue
+            slope = raw[k] / base * weight_slope(d / h[j]) / (h[j] * d)
+            for b in range(3):
+                sum_grad[b] += slope * r[b]
+                for a in range(3):
+                    outer[a, b] += value[a] * slope * r[b]
+        for a in range(3):
+            for b in range(3):
+                out_J[p, a, b] += (outer[a, b] - mean[a] * sum_grad[b]) / total
