@@ -26,6 +26,14 @@ def cell_keys(points, cell, out):
                           np.int64(np.floor(points[k, 2] / cell)))
 
 
+@njit(inline="always")
+def _cell(keys, ix, iy, iz):
+    """The index of cell (ix, iy, iz) among the sorted unique cell ``keys``, −1 if empty."""
+    key = cell_key(ix, iy, iz)
+    c = np.searchsorted(keys, key)
+    return c if c < keys.shape[0] and keys[c] == key else -1
+
+
 @njit_parallel
 def surfel_planes(X, nodes, reach, node_body, cell, keys, starts, order, position, normal,
                   body, spacing, planes, cosine, out_normal, out_depth):
@@ -54,9 +62,8 @@ def surfel_planes(X, nodes, reach, node_body, cell, keys, starts, order, positio
         for ix in range(x0, x1 + 1):
             for iy in range(y0, y1 + 1):
                 for iz in range(z0, z1 + 1):
-                    key = cell_key(ix, iy, iz)
-                    c = np.searchsorted(keys, key)
-                    if c < keys.shape[0] and keys[c] == key:
+                    c = _cell(keys, ix, iy, iz)
+                    if c >= 0:
                         capacity += starts[c + 1] - starts[c]
         depth = np.empty(capacity)
         found = np.empty(capacity, np.int64)
@@ -64,9 +71,8 @@ def surfel_planes(X, nodes, reach, node_body, cell, keys, starts, order, positio
         for ix in range(x0, x1 + 1):
             for iy in range(y0, y1 + 1):
                 for iz in range(z0, z1 + 1):
-                    key = cell_key(ix, iy, iz)
-                    c = np.searchsorted(keys, key)
-                    if c >= keys.shape[0] or keys[c] != key:
+                    c = _cell(keys, ix, iy, iz)
+                    if c < 0:
                         continue
                     for q in range(starts[c], starts[c + 1]):
                         k = order[q]
