@@ -7,6 +7,13 @@ into plain Python, for debugging and coverage; numba honours that variable itsel
 
 ``PHYXEL_THREADS`` caps the number of threads the parallel kernels use.
 
+The parallel kernels run on numba's TBB threading layer (the ``tbb`` package). Its tasks
+are taken by whichever thread is free, so when another process holds a core the caller
+does the work itself. OpenMP, numba's fallback, splits a loop evenly and waits at the end
+for its slowest thread: on a shared 2-core machine every parallel call then waits for a
+scheduler time slice, and a plate step took 17× as long as on one thread (BENCHMARKS.md,
+"Threads on a busy machine").
+
 numba checks a cached kernel against its own source file only, not against the kernels it
 calls from other files, so an edit to a shared helper could leave stale machine code in
 use. The cache therefore lives in a folder named after a hash of all of phyxel's kernel sources
@@ -15,8 +22,10 @@ use. The cache therefore lives in a folder named after a hash of all of phyxel's
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 import numba
@@ -32,6 +41,24 @@ def _source_hash() -> str:
             digest.update(text)
     return digest.hexdigest()[:16]
 
+
+def _load_tbb() -> None:
+    """Load the ``tbb`` package's library by path. pip puts it in the environment's lib
+    folder, which the dynamic loader does not search, so numba would not find it by name
+    and would fall back to OpenMP."""
+    if not sys.platform.startswith("linux"):
+        return
+    for folder in dict.fromkeys((Path(sys.prefix) / "lib", Path(sys.base_prefix) / "lib")):
+        library = folder / "libtbb.so.12"
+        if library.exists():
+            try:
+                ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+            except OSError:
+                continue
+            return
+
+
+_load_tbb()
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     _home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
