@@ -7,6 +7,7 @@ import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import closest_point_triangle
+from phyxel.geometry.linalg3 import symmetric_eigen
 from phyxel.mls._kernels import segment_triangle, weight
 
 
@@ -203,6 +204,31 @@ def sample_stress(points, nearest, offsets, indices, transparency_weight, X, h, 
             out_anchor[p] = a
             for c in range(6):
                 out[p, c] = acc[c] / total
+
+
+@njit
+def principal_stresses(stress, out_value, out_vector):
+    """Largest eigenvalue and its unit eigenvector of each symmetric stress, given in Voigt
+    order xx yy zz yz xz xy (m, 6), by cyclic Jacobi (``geometry.linalg3.symmetric_eigen``):
+    out_value (m,), out_vector (m, 3)."""
+    a = np.empty((3, 3))
+    q = np.empty((3, 3))
+    for i in range(stress.shape[0]):
+        a[0, 0], a[1, 1], a[2, 2] = stress[i, 0], stress[i, 1], stress[i, 2]
+        a[1, 2] = a[2, 1] = stress[i, 3]
+        a[0, 2] = a[2, 0] = stress[i, 4]
+        a[0, 1] = a[1, 0] = stress[i, 5]
+        q[:] = 0.0
+        for c in range(3):
+            q[c, c] = 1.0
+        symmetric_eigen(a, q)
+        k = 0
+        for c in range(1, 3):
+            if a[c, c] > a[k, k]:
+                k = c
+        out_value[i] = a[k, k]
+        for c in range(3):
+            out_vector[i, c] = q[c, k]
 
 
 @njit(inline="always")

@@ -69,15 +69,12 @@ def tangents(nodes: np.ndarray, closed: bool) -> np.ndarray:
 
 def principal_stress(stress_voigt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Largest eigenvalue λ (m,) [Pa] and its unit eigenvector v (m, 3) of symmetric stresses
-    given in Voigt order xx yy zz yz xz xy (m, 6)."""
-    s = np.asarray(stress_voigt, float).reshape(-1, 6)
-    tensor = np.empty((len(s), 3, 3))
-    tensor[:, 0, 0], tensor[:, 1, 1], tensor[:, 2, 2] = s[:, 0], s[:, 1], s[:, 2]
-    tensor[:, 1, 2] = tensor[:, 2, 1] = s[:, 3]
-    tensor[:, 0, 2] = tensor[:, 2, 0] = s[:, 4]
-    tensor[:, 0, 1] = tensor[:, 1, 0] = s[:, 5]
-    values, vectors = np.linalg.eigh(tensor)
-    return values[:, -1], vectors[:, :, -1]
+    given in Voigt order xx yy zz yz xz xy (m, 6). (One kernel: LAPACK's batched solver
+    costs microseconds per 3×3 matrix, and the stage asks for a few hundred per update.)"""
+    s = np.ascontiguousarray(stress_voigt, float).reshape(-1, 6)
+    value, vector = np.empty(len(s)), np.empty((len(s), 3))
+    _kernels.principal_stresses(s, value, vector)
+    return value, vector
 
 
 def propagation_vectors(nodes: np.ndarray, closed: bool, largest: np.ndarray,

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from phyxel._jit import njit
 
-__all__ = ["cofactor"]
+__all__ = ["cofactor", "jacobi_rotate", "symmetric_eigen"]
 
 
 @njit(inline="always")
@@ -14,3 +16,48 @@ def cofactor(f00, f01, f02, f10, f11, f12, f20, f21, f22):
     return (f11 * f22 - f12 * f21, f12 * f20 - f10 * f22, f10 * f21 - f11 * f20,
             f02 * f21 - f01 * f22, f00 * f22 - f02 * f20, f01 * f20 - f00 * f21,
             f01 * f12 - f02 * f11, f02 * f10 - f00 * f12, f00 * f11 - f01 * f10)
+
+
+@njit(inline="always")
+def jacobi_rotate(a, q, p, r):
+    """One Jacobi rotation zeroing a[p, r] of the symmetric 3×3 ``a``; q accumulates the
+    eigenvectors (columns)."""
+    apr = a[p, r]
+    if apr == 0.0:
+        return
+    theta = (a[r, r] - a[p, p]) / (2.0 * apr)
+    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+    if theta < 0.0:
+        t = -t
+    c = 1.0 / np.sqrt(t * t + 1.0)
+    s = t * c
+    for k in range(3):
+        akp = a[k, p]
+        akr = a[k, r]
+        a[k, p] = c * akp - s * akr
+        a[k, r] = s * akp + c * akr
+    for k in range(3):
+        apk = a[p, k]
+        ark = a[r, k]
+        a[p, k] = c * apk - s * ark
+        a[r, k] = s * apk + c * ark
+    for k in range(3):
+        qkp = q[k, p]
+        qkr = q[k, r]
+        q[k, p] = c * qkp - s * qkr
+        q[k, r] = s * qkp + c * qkr
+
+
+@njit(inline="always")
+def symmetric_eigen(a, q):
+    """Eigen-decomposition of the symmetric 3×3 ``a`` in place by cyclic Jacobi sweeps
+    (Golub and Van Loan, §8.5): a becomes diagonal (the eigenvalues, unordered) and q, which
+    must start as the identity, holds the eigenvectors as columns."""
+    for _sweep in range(50):
+        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        if off <= 1e-30 * diag:
+            break
+        jacobi_rotate(a, q, 0, 1)
+        jacobi_rotate(a, q, 0, 2)
+        jacobi_rotate(a, q, 1, 2)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
-from phyxel.geometry.linalg3 import cofactor
+from phyxel.geometry.linalg3 import cofactor, symmetric_eigen
 from phyxel.mls._kernels import nodal_gradient
 
 # columns of the (m, 8) material parameter table
@@ -282,36 +282,6 @@ def gather_forces(incoming_offsets, incoming_pairs, pair, self_term, out_force):
 
 
 # --- ductile tearing: the drawn strain (mechanics/ductile.py) -------------------------------
-@njit(inline="always")
-def _jacobi_rotate(a, q, p, r):
-    """One Jacobi rotation zeroing a[p, r] of the symmetric 3×3 ``a``; q accumulates the
-    eigenvectors (columns)."""
-    apr = a[p, r]
-    if apr == 0.0:
-        return
-    theta = (a[r, r] - a[p, p]) / (2.0 * apr)
-    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
-    if theta < 0.0:
-        t = -t
-    c = 1.0 / np.sqrt(t * t + 1.0)
-    s = t * c
-    for k in range(3):
-        akp = a[k, p]
-        akr = a[k, r]
-        a[k, p] = c * akp - s * akr
-        a[k, r] = s * akp + c * akr
-    for k in range(3):
-        apk = a[p, k]
-        ark = a[r, k]
-        a[p, k] = c * apk - s * ark
-        a[r, k] = s * apk + c * ark
-    for k in range(3):
-        qkp = q[k, p]
-        qkr = q[k, r]
-        q[k, p] = c * qkp - s * qkr
-        q[k, r] = s * qkp + c * qkr
-
-
 @njit_parallel
 def drawn_strain_norms(G, H, out):
     """out[i] = |H_i + ln U_i| (Frobenius) with F_i = I + G_i = R U: the true strain of the
@@ -341,14 +311,7 @@ def drawn_strain_norms(G, H, out):
         h02 = H[i, 4]
         h01 = H[i, 5]
         if finite:
-            for _sweep in range(50):
-                off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
-                diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
-                if off <= 1e-30 * diag:
-                    break
-                _jacobi_rotate(a, q, 0, 1)
-                _jacobi_rotate(a, q, 0, 2)
-                _jacobi_rotate(a, q, 1, 2)
+            symmetric_eigen(a, q)
             for k in range(3):
                 lk = 0.5 * np.log(max(a[k, k], 1e-300))
                 h00 += lk * q[0, k] * q[0, k]
