@@ -57,11 +57,6 @@ def _bound(stress: np.ndarray) -> np.ndarray:
     return np.sqrt((stress[:, :3] ** 2).sum(1) + 2 * (stress[:, 3:] ** 2).sum(1))
 
 
-def _over(stress: np.ndarray, threshold: np.ndarray) -> np.ndarray:
-    """Rows whose largest principal stress may exceed the threshold (the cheap bound)."""
-    return np.flatnonzero(_bound(stress) > threshold)
-
-
 def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP): nodes
     and random samples where λ₁ exceeds the (textured) threshold, and points of painted
@@ -76,7 +71,8 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
                               (p, v, lam, owner, limit, curve), strict=True):
             out.append(value)
 
-    rows = _over(S, threshold)
+    bound = _bound(S)
+    rows = np.flatnonzero(bound > threshold)
     if len(rows):
         # a node's own stress is noisy where the sampling is one-sided (edges, corners): it
         # starts a crack only if the stress averaged over the nodes it sees agrees (§3.2)
@@ -89,7 +85,7 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     # a sample's stress is a weighted mean of node stresses, and λ_max is convex: samples
     # can only exceed a threshold somewhere if some node's stress bound does
     finite = threshold[np.isfinite(threshold)]
-    hot = len(finite) and _bound(S).max(initial=0.0) > finite.min()
+    hot = len(finite) and bound.max(initial=0.0) > finite.min()
     if samples > 0 and hot:
         probe = _random_points(world, rng, samples)
         stress, owner = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
