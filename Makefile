@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/step_throughput.py
 	$(PY) benchmarks/scene_frames.py
 	$(PY) benchmarks/render_throughput.py
+	$(PY) benchmarks/threads.py
 
 PAPER_FRAMES ?= 10   # the first frames of each paper scene; PAPER_FRAMES= runs them whole
 
