@@ -75,3 +75,16 @@ def test_triangle_runs_hold_each_triangle_once_in_one_crack_and_bound_it():
         np.testing.assert_allclose(groups.plane[rows, :3], normal, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(groups.plane[rows, 3],
                                    np.einsum("ij,ij->i", normal, t[:, 0]), atol=1e-15)
+
+
+def test_unique_cells_equal_numpys_unique_rows():
+    from phyxel.fracture.surfel_cuts import _unique_cells
+
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        cells = rng.integers(-40, 40, (400, 3))
+        flags = (rng.random(400) < 0.4).astype(np.int64)
+        expected = np.unique(np.column_stack([cells, flags]), axis=0)
+        got_cells, got_flags = _unique_cells(cells, flags)
+        np.testing.assert_array_equal(got_cells, expected[:, :3])
+        np.testing.assert_array_equal(got_flags, expected[:, 3])

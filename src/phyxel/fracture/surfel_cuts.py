@@ -74,16 +74,30 @@ def near_nodes(world, centres: list[np.ndarray], swept: CrackSet,
     masks = [np.zeros(nodes.count, bool), np.zeros(nodes.count, bool)]
     if len(groups[0]) + len(groups[1]):
         cell = 0.5 * float(nodes.support_radius.max())
-        keys = np.floor(np.concatenate(groups) / cell)
-        extra = np.repeat([False, True], [len(groups[0]), len(groups[1])])
-        keys = np.unique(np.column_stack([keys, extra]), axis=0)  # (cell, from ``more``)
-        points = (keys[:, :3] + 0.5) * cell
+        keys = np.floor(np.concatenate(groups) / cell).astype(np.int64)
+        extra = np.repeat([0, 1], [len(groups[0]), len(groups[1])])
+        keys, extra = _unique_cells(keys, extra)  # (cell, from ``more``)
+        points = (keys + 0.5) * cell
         radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
         pairs = cKDTree(points).sparse_distance_matrix(world.rest_tree, radius,
                                                        output_type="ndarray")
-        masks[0][pairs["j"][keys[pairs["i"], 3] == 0]] = True
+        masks[0][pairs["j"][extra[pairs["i"]] == 0]] = True
         masks[1][pairs["j"]] = True
     return masks[0] if more is None else (masks[0], masks[1])
+
+
+def _unique_cells(keys: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows (cell (3,) int64, flag 0/1) in lexicographic order, as
+    ``np.unique(axis=0)`` gives them, through one int64 code per row (much faster)."""
+    low = keys.min(axis=0)
+    local = keys - low
+    span = local.max(axis=0) + 1
+    code = np.unique(((local[:, 0] * span[1] + local[:, 1]) * span[2] + local[:, 2]) * 2
+                     + extra)
+    flag, rest = code % 2, code // 2
+    cells = np.column_stack([rest // (span[1] * span[2]), (rest // span[2]) % span[1],
+                             rest % span[2]]) + low
+    return cells, flag
 
 
 def settle_surfel_cuts(world) -> None:
