@@ -447,3 +447,25 @@ def test_hits_beyond_the_record_are_intersected_again(monkeypatch):
         again = splat_buffers(frame, _albedo(frame), view)
         assert np.array_equal(replayed[0], again[0]) and np.array_equal(replayed[1], again[1])
     assert np.count_nonzero(replayed[1][..., 0]) > 3000   # tiles of far more than 100 hits
+
+
+def test_crease_pairs_are_every_pair_of_creasing_sheets_within_reach():
+    from phyxel.render.creases import _crease_pairs
+
+    rng = np.random.default_rng(5)
+    k = 600
+    position = rng.random((k, 3))
+    reach = rng.uniform(0.02, 0.15, k) * np.where(rng.random(k) < 0.1, 3.0, 1.0)
+    sheet = rng.integers(0, 4, k)
+    pairs = [(0, 1), (1, 0), (0, 2), (2, 0), (3, 3)]
+    i, j, distance = _crease_pairs(position, reach, sheet, pairs)
+    d = np.linalg.norm(position[:, None] - position[None], axis=2)
+    allowed = np.zeros((4, 4), bool)
+    for s, t in pairs:
+        allowed[s, t] = True
+    want = (d < reach[:, None]) & allowed[sheet[:, None], sheet[None]] & ~np.eye(k, dtype=bool)
+    wi, wj = np.nonzero(want)  # row-major: sorted by (i, j)
+    np.testing.assert_array_equal(i, wi)
+    np.testing.assert_array_equal(j, wj)
+    np.testing.assert_allclose(distance, d[wi, wj], rtol=1e-15)
+    assert len(wi) > 100

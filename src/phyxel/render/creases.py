@@ -91,16 +91,7 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
         return scale, lines
     position = np.ascontiguousarray(position, np.float64)
     normal = np.ascontiguousarray(normal, np.float64)
-    tree = cKDTree(position)
-    # each surfel's own search radius: one radius for all (the largest) finds every pair
-    # within it, tens of millions once fracture faces with larger surfels fill a small wall
-    found = tree.query_ball_point(position, SEARCH * radius, return_sorted=False)
-    counts = np.fromiter((len(f) for f in found), np.int64, k)
-    i = np.repeat(np.arange(k, dtype=np.int64), counts)
-    j = np.concatenate(found).astype(np.int64) if counts.sum() else np.zeros(0, np.int64)
-    distinct = i != j
-    i, j = i[distinct], j[distinct]
-    distance = np.linalg.norm(position[j] - position[i], axis=1)
+    i, j, distance = _crease_pairs(position, SEARCH * radius, sheet, pairs)
     span = max(max(max(p) for p in pairs), int(sheet.max())) + 1
     code = np.unique([s * span + t for s, t in pairs])
     keep = (distance < SEARCH * radius[i]) & np.isin(sheet[i].astype(np.int64) * span
@@ -155,6 +146,47 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     unused = (lines[:, :, 2] >= 1.0) | ((lines[:, :, 0] == 0.0) & (lines[:, :, 1] == 0.0))
     lines[unused] = NO_LINE
     return scale, lines
+
+
+def _crease_pairs(position: np.ndarray, reach: np.ndarray, sheet: np.ndarray,
+                  pairs: list[tuple[int, int]]) -> tuple:
+    """The pairs (i, j) with (sheet i, sheet j) in ``pairs`` and |P_j − P_i| < reach[i], and
+    their distances, sorted by (i, j). Only the sheets a sheet creases with are searched
+    (all pairs within reach were 10M on Fig. 1's 267k surfels, nearly all on one sheet),
+    through one tree per set of target sheets. Each surfel has its own reach: one for all
+    (the largest) would find tens of millions of pairs once fracture faces with larger
+    surfels fill a small wall, so the queries go in classes of reach within a factor √2,
+    each as far as its largest."""
+    targets: dict[int, set[int]] = {}
+    for s, t in pairs:
+        targets.setdefault(s, set()).add(t)
+    sheet = np.asarray(sheet)
+    trees: dict[frozenset, tuple] = {}
+    level = np.floor(2.0 * np.log2(np.maximum(reach, 1e-300) / max(float(reach.max()), 1e-300)))
+    found_i, found_j = [], []
+    for s, ts in targets.items():
+        key = frozenset(ts)
+        if key not in trees:
+            members = np.flatnonzero(np.isin(sheet, list(ts)))
+            trees[key] = (members, cKDTree(position[members]) if len(members) else None)
+        members, tree = trees[key]
+        if tree is None:
+            continue
+        mine = np.flatnonzero(sheet == s)
+        for value in np.unique(level[mine]):
+            rows = mine[level[mine] == value]
+            found = cKDTree(position[rows]).sparse_distance_matrix(
+                tree, float(reach[rows].max()), output_type="ndarray")
+            found_i.append(rows[found["i"]])
+            found_j.append(members[found["j"]])
+    if not found_i:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    order = np.lexsort((j, i))
+    i, j = i[order], j[order]
+    distance = np.linalg.norm(position[j] - position[i], axis=1)
+    keep = (i != j) & (distance < reach[i])
+    return i[keep], j[keep], distance[keep]
 
 
 def _same_sheet_neighbors(position: np.ndarray, sheet: np.ndarray, rows: np.ndarray,
