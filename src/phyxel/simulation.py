@@ -402,6 +402,8 @@ class Simulation:
                 start = wallclock.perf_counter()
                 steps = self._steps(self.model.substeps,
                                     start_time + frame * self.model.frame_time)
+                # the frame's surfels follow its cracks: simulation work, timed with it
+                settle_surfel_cuts(self._world)
                 wall = wallclock.perf_counter() - start
                 self.check_health(frame)
                 record = self.stats(frame, wall, steps)
