@@ -68,6 +68,9 @@ class Result:
     mean_load: float = float("nan")
     wall_seconds: list[float] | None = None
     cpu_seconds: list[float] | None = None
+    write_seconds: list[float] | None = None
+    """Wall seconds per frame outside its simulation: writing it (splats, crease lines,
+    PLY, nodes)."""
 
 
 def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress) -> Result:
@@ -81,13 +84,16 @@ def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress)
     loads: list[float] = []
     task = progress.add_task(path.stem, total=frames, name=path.stem)
     clock = [time.process_time()]
+    wall_clock = [time.perf_counter()]
+    between: list[float] = []  # wall s from one frame's report to the next
 
     def report(record):
-        now = time.process_time()
+        now, wall_now = time.process_time(), time.perf_counter()
         if records:
             cpus.append(now - clock[0])
+            between.append(wall_now - wall_clock[0])
             loads.append(os.getloadavg()[0])
-        clock[0] = now
+        clock[0], wall_clock[0] = now, wall_now
         records.append(record)
         progress.update(task, completed=record["frame"])
 
@@ -99,6 +105,9 @@ def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress)
         status = f"stopped at frame {len(records)}: {error}"[:120]
     first, last = records[0], records[-1]
     walls = [r["wall_seconds"] for r in records[1:]]
+    # a frame's report comes after it is written; the previous frame's writing and this
+    # frame's steps lie between two reports
+    writes = [b - w for b, w in zip(between, walls, strict=False)]
     return Result(
         scene=path.stem + (f" ({len(records) - 1} frames)" if frames != sim.model.frames else ""),
         frames=len(records) - 1,
@@ -110,7 +119,7 @@ def run_scene(path: Path, frames: int | None, preview: bool, progress: Progress)
         cpu_seconds_per_frame=statistics.median(cpus) if cpus else float("nan"),
         mean_cpu_seconds_per_frame=statistics.fmean(cpus) if cpus else float("nan"),
         mean_load=statistics.fmean(loads) if loads else float("nan"),
-        wall_seconds=walls, cpu_seconds=cpus,
+        wall_seconds=walls, cpu_seconds=cpus, write_seconds=writes,
     )
 
 
@@ -120,6 +129,12 @@ def _k(value: float) -> str:
 
 def _pair(values) -> str:
     return f"{_k(values[0])} / {_k(values[1])}"
+
+
+def _median_mean(values) -> str:
+    if not values:
+        return "-"
+    return f"{statistics.median(values):.2f} / {statistics.fmean(values):.2f}"
 
 
 def rows(result: Result) -> list[str]:
@@ -134,6 +149,7 @@ def rows(result: Result) -> list[str]:
         f"{result.seconds_per_frame:.2f} / {result.mean_seconds_per_frame:.2f}"
         + (f"  [{paper.seconds_per_frame:g}]" if paper else ""),
         f"{result.cpu_seconds_per_frame:.2f} / {result.mean_cpu_seconds_per_frame:.2f}",
+        _median_mean(result.write_seconds),
         f"{result.mean_load:.1f}",
         f"{speedup:.1f}x (target ≤ {target:.2g} s)" if paper else "-",
         result.status,
@@ -142,7 +158,8 @@ def rows(result: Result) -> list[str]:
 
 COLUMNS = ("scene", "nodes start / end [paper]", "surfels start / end [paper]",
            "fronts created", "merges", "fragments", "s/frame median / mean [paper]",
-           "CPU s/frame median / mean", "load",
+           "CPU s/frame median / mean (writing included)",
+           "writing s/frame median / mean", "load",
            "speed-up vs paper (median)",
            "status")
 
