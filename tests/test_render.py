@@ -449,23 +449,40 @@ def test_hits_beyond_the_record_are_intersected_again(monkeypatch):
     assert np.count_nonzero(replayed[1][..., 0]) > 3000   # tiles of far more than 100 hits
 
 
-def test_crease_pairs_are_every_pair_of_creasing_sheets_within_reach():
-    from phyxel.render.creases import _crease_pairs
+@pytest.mark.parametrize("budget", [10**9, 0])
+def test_crease_pairs_hold_the_nearest_surfel_of_every_creasing_sheet(monkeypatch, budget):
+    """Against brute force: every pair found is between creasing sheets and within reach;
+    of each creasing sheet the nearest surfel in reach is found; an outer sheet meeting a
+    fracture sheet gets all its pairs (the caller drops faces across the crack). Budget 0
+    takes the all-pairs search everywhere, a large one the nearest-surfel queries."""
+    import phyxel.render.creases as creases
 
+    monkeypatch.setattr(creases, "NEAREST_QUERIES", budget)
     rng = np.random.default_rng(5)
     k = 600
     position = rng.random((k, 3))
     reach = rng.uniform(0.02, 0.15, k) * np.where(rng.random(k) < 0.1, 3.0, 1.0)
     sheet = rng.integers(0, 4, k)
-    pairs = [(0, 1), (1, 0), (0, 2), (2, 0), (3, 3)]
-    i, j, distance = _crease_pairs(position, reach, sheet, pairs)
+    pairs = [(0, 1), (1, 0), (0, 2), (2, 0), (3, 3), (1, 3)]
+    fracture_sheets = frozenset({2})
+    i, j, distance = creases._crease_pairs(position, reach, sheet, pairs, fracture_sheets)
     d = np.linalg.norm(position[:, None] - position[None], axis=2)
     allowed = np.zeros((4, 4), bool)
     for s, t in pairs:
         allowed[s, t] = True
-    want = (d < reach[:, None]) & allowed[sheet[:, None], sheet[None]] & ~np.eye(k, dtype=bool)
-    wi, wj = np.nonzero(want)  # row-major: sorted by (i, j)
-    np.testing.assert_array_equal(i, wi)
-    np.testing.assert_array_equal(j, wj)
-    np.testing.assert_allclose(distance, d[wi, wj], rtol=1e-15)
-    assert len(wi) > 100
+    within = (d < reach[:, None]) & allowed[sheet[:, None], sheet[None]] \
+        & ~np.eye(k, dtype=bool)
+    assert within[i, j].all()
+    np.testing.assert_allclose(distance, d[i, j], rtol=1e-15)
+    assert np.all(np.diff(i * k + j) > 0)  # sorted by (i, j), no repeats
+    found = set(zip(i.tolist(), j.tolist(), strict=True))
+    for p in range(k):
+        for t in range(4):
+            near = np.flatnonzero(within[p] & (sheet == t))
+            if not len(near):
+                continue
+            if t in fracture_sheets and sheet[p] not in fracture_sheets:
+                assert all((p, q) in found for q in near)
+            else:
+                assert (p, near[np.argmin(d[p, near])]) in found
+    assert len(i) > 100

@@ -54,6 +54,10 @@ NO_LINE = (0.0, 0.0, 1.0)
 NEIGHBORS = 16
 """Nearest surfels of its own sheet that bound a clipped surfel's Voronoi cell."""
 
+NEAREST_QUERIES = 200_000
+"""Up to this many (surfel, target sheet) queries, a sheet asks each target sheet for its
+nearest surfel (``_crease_pairs``); above, it finds all pairs in reach at once."""
+
 MARGIN = 1.05
 """Reach margin of the grown radius (as in :mod:`phyxel.sampling.surface`)."""
 
@@ -91,12 +95,14 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
         return scale, lines
     position = np.ascontiguousarray(position, np.float64)
     normal = np.ascontiguousarray(normal, np.float64)
-    i, j, distance = _crease_pairs(position, SEARCH * radius, sheet, pairs)
+    fracture = None if kind is None else np.asarray(kind) == SHEET_FRACTURE
+    fracture_sheets = frozenset() if fracture is None else frozenset(
+        np.unique(sheet[fracture]).tolist())
+    i, j, distance = _crease_pairs(position, SEARCH * radius, sheet, pairs, fracture_sheets)
     span = max(max(max(p) for p in pairs), int(sheet.max())) + 1
     code = np.unique([s * span + t for s, t in pairs])
     keep = (distance < SEARCH * radius[i]) & np.isin(sheet[i].astype(np.int64) * span
                                                      + sheet[j], code)
-    fracture = None if kind is None else np.asarray(kind) == SHEET_FRACTURE
     if fracture is not None:
         # of a crack's two coincident faces, an outer surfel meets the one of its own piece:
         # the face its centre lies behind
@@ -149,30 +155,55 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
 
 
 def _crease_pairs(position: np.ndarray, reach: np.ndarray, sheet: np.ndarray,
-                  pairs: list[tuple[int, int]]) -> tuple:
-    """The pairs (i, j) with (sheet i, sheet j) in ``pairs`` and |P_j − P_i| < reach[i], and
-    their distances, sorted by (i, j). Only the sheets a sheet creases with are searched
-    (all pairs within reach were 10M on Fig. 1's 267k surfels, nearly all on one sheet),
-    through one tree per set of target sheets. Each surfel has its own reach: one for all
-    (the largest) would find tens of millions of pairs once fracture faces with larger
-    surfels fill a small wall, so the queries go in classes of reach within a factor √2,
-    each as far as its largest."""
+                  pairs: list[tuple[int, int]], fracture_sheets=frozenset()) -> tuple:
+    """Pairs (i, j) with (sheet i, sheet j) in ``pairs`` and |P_j − P_i| < reach[i], and
+    their distances, sorted by (i, j): for every surfel i and sheet t that its sheet creases
+    with, the nearest surfel of t within reach is among them (all that the crease lines
+    use; there may be more).
+
+    Only the sheets a sheet creases with are searched (all pairs within reach were 10M on
+    Fig. 1's 267k surfels, nearly all on one sheet). A small sheet asks each target sheet's
+    tree for its nearest surfel. A large one (the outer surface, which creases with every
+    crack face) finds all pairs in one tree of its target sheets, in classes of reach within
+    a factor √2, each as far as its largest: one reach for all would find tens of millions
+    of pairs once fracture faces with larger surfels fill a small wall. So does an outer
+    sheet with the ``fracture_sheets`` it meets: there the caller drops the faces across the
+    crack, and the nearest one left counts."""
     targets: dict[int, set[int]] = {}
     for s, t in pairs:
         targets.setdefault(s, set()).add(t)
     sheet = np.asarray(sheet)
     trees: dict[frozenset, tuple] = {}
+
+    def tree_of(ts: frozenset) -> tuple:
+        if ts not in trees:
+            members = np.flatnonzero(np.isin(sheet, list(ts)))
+            trees[ts] = (members, cKDTree(position[members]) if len(members) else None)
+        return trees[ts]
+
     level = np.floor(2.0 * np.log2(np.maximum(reach, 1e-300) / max(float(reach.max()), 1e-300)))
     found_i, found_j = [], []
     for s, ts in targets.items():
-        key = frozenset(ts)
-        if key not in trees:
-            members = np.flatnonzero(np.isin(sheet, list(ts)))
-            trees[key] = (members, cKDTree(position[members]) if len(members) else None)
-        members, tree = trees[key]
+        mine = np.flatnonzero(sheet == s)
+        # (a sheet creasing with itself would find each surfel itself)
+        nearest_ts = (ts if s in fracture_sheets else ts - set(fracture_sheets)) - {s}
+        if len(mine) * len(nearest_ts) > NEAREST_QUERIES:
+            nearest_ts = set()
+        for t in nearest_ts:
+            members, tree = tree_of(frozenset((t,)))
+            if tree is None:
+                continue
+            _, nearest = tree.query(position[mine], k=1,
+                                    distance_upper_bound=float(reach[mine].max()))
+            hit = nearest < len(members)
+            found_i.append(mine[hit])
+            found_j.append(members[nearest[hit]])
+        rest = frozenset(ts - nearest_ts)
+        if not rest:
+            continue
+        members, tree = tree_of(rest)
         if tree is None:
             continue
-        mine = np.flatnonzero(sheet == s)
         for value in np.unique(level[mine]):
             rows = mine[level[mine] == value]
             found = cKDTree(position[rows]).sparse_distance_matrix(
