@@ -76,3 +76,55 @@ def test_a_geometric_crack_follows_a_painted_zigzag_round_its_corners():
     # and it cut through the bar: to the bottom face, below the painted path
     bottom = vertices[vertices[:, 1] < -0.06 + spacing][:, [0, 2]]
     assert len(bottom) and _polyline_distance(bottom, corners).max() < spacing
+
+
+TILES = [(0, -0.04), (0, 0.04), (2, -0.04), (2, 0.04)]
+"""A painted network: four planes (axis x or z, offset), cutting a slab into 3 × 3 tiles."""
+
+
+def _tiled_slab() -> Scene:
+    """A slab whose material never breaks, with the painted network TILES, blown apart
+    from its centre (scenes/painted_tiles.toml: the blast after two frames on the ground)."""
+    return Scene.from_dict({
+        "name": "tiles",
+        "simulation": {"frames": 5, "fps": 60, "crack_samples": 0},
+        "materials": {"stone": {"density": 2000.0, "young": 1.0e6, "poisson": 0.25,
+                                "damping": 0.0005}},
+        "bodies": [{"name": "slab", "material": "stone",
+                    "shape": {"kind": "box", "size": [0.24, 0.05, 0.24]},
+                    "position": [0.0, 0.031, 0.0], "resolution": 4, "surfels": 8000,
+                    "painted_cracks": [
+                        {"plane": {"point": [c if a == 0 else 0.0, 0.0, c if a == 2 else 0.0],
+                                   "normal": [1.0 if a == 0 else 0.0, 0.0,
+                                              1.0 if a == 2 else 0.0]},
+                         "threshold": 3000.0, "history": 1.0} for a, c in TILES]}],
+        "forces": [{"kind": "explosion", "center": [0.0, 0.031, 0.0], "strength": 2.5,
+                    "radius": 0.4, "time": 0.035}],
+        "obstacles": [{"kind": "plane", "normal": [0.0, 1.0, 0.0], "friction": 0.5}],
+    })
+
+
+@pytest.mark.slow
+def test_every_painted_plane_of_a_network_is_cut_whole_across_the_others():
+    """Each painted plane is crossed by two others. Once they are cut, its pieces between
+    and beyond them must start their own cracks: before, a piece within three support radii
+    of a front of another curve, or one support radius of its face, never started one, and
+    the middle of a plane stayed whole (70% of it cut)."""
+    sim = Simulation(_tiled_slab())
+    spacing = float(np.median(sim.nodes.spacing))
+    for _ in range(6):
+        sim.advance(1.0 / 60)
+    vertices = _crack_vertices(sim, 0)
+    tree = cKDTree(vertices)
+    lo, hi = sim.nodes.rest_position.min(axis=0), sim.nodes.rest_position.max(axis=0)
+    s = np.linspace(-0.12 + 0.5 * spacing, 0.12 - 0.5 * spacing, 60)
+    y = np.linspace(lo[1], hi[1], 8)  # the nodes' span of the thickness
+    S, Y = (g.ravel() for g in np.meshgrid(s, y))
+    for axis, offset in TILES:
+        grid = np.zeros((len(S), 3))
+        grid[:, axis], grid[:, 2 - axis], grid[:, 1] = offset, S, Y
+        gap, nearest = tree.query(grid)
+        # the painted plane's whole section is cut, by a crack on the plane
+        cut = gap < 0.5 * spacing
+        assert cut.mean() > 0.95, (axis, offset, cut.mean(), grid[~cut][:5])
+        assert np.abs(vertices[nearest[cut], axis] - offset).max() < 0.25 * spacing

@@ -27,8 +27,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from phyxel.fracture.control import fracture_stress, threshold_at
+from phyxel.fracture.crack_index import CrackIndex
 from phyxel.fracture.front import CrackFront, principal_stress
-from phyxel.fracture.queries import boundary_gradient
+from phyxel.fracture.queries import boundary_gradient, crack_crossings
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
 
@@ -36,11 +37,13 @@ __all__ = ["EXCLUSION", "MAX_NEW_PER_STEP", "Site", "find_sites", "new_front",
            "painted_candidates"]
 
 EXCLUSION = 3.0
-"""No new crack within this many support radii of a crack node or of another new crack."""
+"""No new crack within this many support radii of a crack node or of another new crack. A
+painted crack: of a node of a crack on its own curve that sees it (``_owned``)."""
 MAX_NEW_PER_STEP = 8
-PAINTED_EXCLUSION = 1.0
-"""No painted crack starts within this many support radii of a crack's surface: less than
-EXCLUSION, so the cracks of a painted network can start near, and end on, each other."""
+PAINTED_GAP = 2.0
+"""No painted crack starts within this many surfel spacings of a crack's surface: beyond
+its first circle (START_RADIUS = 1.5 surfel spacings, ``stage``), so a painted crack can start
+next to, and end on, any other crack, and the user's path is cut up to it."""
 
 
 @dataclass
@@ -121,9 +124,15 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     crack_nodes = [f.nodes for f in world.fronts]
     if crack_nodes:
         distance, _ = cKDTree(np.concatenate(crack_nodes)).query(points)
-        keep &= distance > EXCLUSION * h
+        # painted candidates: only the fronts of their own curve own the growth along it
+        keep &= (distance > EXCLUSION * h) | (curves >= 0)
+        rows = np.flatnonzero(curves >= 0)
+        if len(rows):
+            keep[rows] &= ~_owned(world, points[rows], curves[rows], EXCLUSION * h[rows])
     sites: list[Site] = []
-    for i in np.argsort(-ratio, kind="stable"):
+    # painted sites first (strongest first), then the stress-driven ones: a painted crack is
+    # the user's, and a stress-driven crack started beside it first would cross its path
+    for i in np.lexsort((-ratio, curves < 0)):
         if not keep[i]:
             continue
         sites.append(Site(points[i], normals[i], float(lams[i]), int(owners[i]),
@@ -137,9 +146,9 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
 def painted_candidates(world, painted, S: np.ndarray):
     """Painted-curve points where the stress across the curve, σ_mm = mᵀ S m (m the normal
     of the plane through the curve's tangent and the inward normal), exceeds the curve's
-    threshold; not near a grip, nor within PAINTED_EXCLUSION support radii of a crack's
-    surface (the fronts own the growth there). Returns the columns of ``find_sites``'s candidates,
-    or None."""
+    threshold; not near a grip, nor within PAINTED_GAP surfel spacings of a crack's surface
+    (cut already, or too near a face for a new crack's circle). Returns the columns of
+    ``find_sites``'s candidates, or None."""
     nodes = world.nodes
     limit = painted.threshold[painted.curve]
     bound = _bound(S)
@@ -163,7 +172,8 @@ def painted_candidates(world, painted, S: np.ndarray):
     over = (anchor >= 0) & (sigma > limit[rows])
     rows, sigma, anchor = rows[over], sigma[over], anchor[over]
     if len(rows):
-        near = _near_cracks(world, painted, rows, PAINTED_EXCLUSION * nodes.support_radius[anchor])
+        gap = PAINTED_GAP * world.model.crack_spacing[nodes.body[anchor]]
+        near = _near_cracks(world, painted, rows, gap)
         rows, sigma, anchor = rows[~near], sigma[~near], anchor[~near]
     if len(rows) == 0:
         return None
@@ -186,10 +196,10 @@ class _Exclusion:
 
 def _near_cracks(world, painted, rows: np.ndarray, radius: np.ndarray) -> np.ndarray:
     """(len(rows),) bool: painted points ``rows`` with a crack triangle's vertex within
-    ``radius`` (at most PAINTED_EXCLUSION support radii). Every painted point is measured
-    against the triangles added since the last call only."""
+    ``radius`` (at most PAINTED_GAP of the largest surfel spacing). Every painted point is
+    measured against the triangles added since the last call only."""
     state = world.painted_exclusion
-    reach = PAINTED_EXCLUSION * float(world.nodes.support_radius.max())
+    reach = PAINTED_GAP * float(np.max(world.model.crack_spacing))
     if state is None or state.version != world.rereferences or state.reach < reach:
         state = world.painted_exclusion = _Exclusion(np.full(painted.count, np.inf), reach,
                                                      [], world.rereferences)
@@ -206,6 +216,55 @@ def _near_cracks(world, painted, rows: np.ndarray, radius: np.ndarray) -> np.nda
                              axis=2).min(axis=1)
         np.minimum.at(state.distance, owner, gap)
     return state.distance[rows] <= radius
+
+
+OWNER_PROBES = 8
+"""How many of the nearest crack nodes of its own curve ``_owned`` tests a painted point
+against."""
+
+
+def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(m,) bool: painted points (m, 3) of curves ``curves`` (m,) that a front of a crack on
+    the same curve may still reach: one of its OWNER_PROBES nearest crack nodes on that
+    curve lies within ``radius`` (m,) and sees the point, no crack surface between them. A
+    node that rides on a crack across the way (the end node of a front that ended there)
+    does not see past it: the segment is tested a surfel spacing beyond the node."""
+    settings = world.crack_settings
+    nodes, curve = [], []
+    for f in world.fronts:
+        c = settings[f.crack].curve if f.crack in settings else -1
+        if c >= 0:
+            nodes.append(f.nodes)
+            curve.append(np.full(f.count, c))
+    out = np.zeros(len(points), bool)
+    if not nodes:
+        return out
+    nodes, curve = np.concatenate(nodes), np.concatenate(curve)
+    if world.crack_set is None:  # (as ``stage.all_cracks``)
+        world.crack_set = CrackIndex()
+    cracks = world.crack_set.sync(world.crack_surfaces)
+    beyond = float(np.max(world.model.crack_spacing))
+    pairs_p, pairs_c = [], []
+    for c in np.unique(curves):
+        mine, theirs = np.flatnonzero(curves == c), np.flatnonzero(curve == c)
+        if len(theirs) == 0:
+            continue
+        k = min(OWNER_PROBES, len(theirs))
+        distance, index = cKDTree(nodes[theirs]).query(points[mine], k=k)
+        distance, index = distance.reshape(len(mine), k), index.reshape(len(mine), k)
+        near = distance <= radius[mine, None]
+        pairs_p.append(np.repeat(mine, k)[near.ravel()])
+        pairs_c.append(theirs[index[near]])
+    if not pairs_p or sum(len(p) for p in pairs_p) == 0:
+        return out
+    p, c = np.concatenate(pairs_p), np.concatenate(pairs_c)
+    start, end = points[p], nodes[c]
+    along = end - start
+    length = np.linalg.norm(along, axis=1, keepdims=True)
+    end = end + beyond * np.divide(along, length, out=np.zeros_like(along), where=length > 0)
+    t, _, _ = crack_crossings(cracks, start, end, np.full(len(p), -1))
+    out[p[~np.isfinite(t)]] = True
+    return out
 
 
 def _random_points(world, rng: np.random.Generator, count: int) -> np.ndarray:
