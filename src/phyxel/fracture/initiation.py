@@ -226,16 +226,21 @@ against."""
 def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) -> np.ndarray:
     """(m,) bool: painted points (m, 3) of curves ``curves`` (m,) that a front of a crack on
     the same curve may still reach: one of its OWNER_PROBES nearest crack nodes on that
-    curve lies within ``radius`` (m,) and sees the point, no crack surface between them. A
-    node that rides on a crack across the way (the end node of a front that ended there)
-    does not see past it: the segment is tested a surfel spacing beyond the node."""
+    curve lies within ``radius`` (m,) and sees the point, no crack surface between them
+    (the segment is tested up to a quarter surfel spacing short of the node, which lies on
+    its own face's edge). The end nodes that ride on another crack (where the front ended
+    on it) own nothing: they lie on that crack and would see across it."""
     settings = world.crack_settings
     nodes, curve = [], []
     for f in world.fronts:
         c = settings[f.crack].curve if f.crack in settings else -1
-        if c >= 0:
-            nodes.append(f.nodes)
-            curve.append(np.full(f.count, c))
+        if c < 0:
+            continue
+        free = np.ones(f.count, bool)
+        if not f.closed:
+            free[[0, -1]] = f.ends < 0
+        nodes.append(f.nodes[free])
+        curve.append(np.full(int(free.sum()), c))
     out = np.zeros(len(points), bool)
     if not nodes:
         return out
@@ -243,7 +248,7 @@ def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) ->
     if world.crack_set is None:  # (as ``stage.all_cracks``)
         world.crack_set = CrackIndex()
     cracks = world.crack_set.sync(world.crack_surfaces)
-    beyond = float(np.max(world.model.crack_spacing))
+    short = 0.25 * float(np.min(world.model.crack_spacing))
     pairs_p, pairs_c = [], []
     for c in np.unique(curves):
         mine, theirs = np.flatnonzero(curves == c), np.flatnonzero(curve == c)
@@ -261,7 +266,9 @@ def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) ->
     start, end = points[p], nodes[c]
     along = end - start
     length = np.linalg.norm(along, axis=1, keepdims=True)
-    end = end + beyond * np.divide(along, length, out=np.zeros_like(along), where=length > 0)
+    end = end - np.minimum(short, 0.5 * length) * np.divide(along, length,
+                                                           out=np.zeros_like(along),
+                                                           where=length > 0)
     t, _, _ = crack_crossings(cracks, start, end, np.full(len(p), -1))
     out[p[~np.isfinite(t)]] = True
     return out
