@@ -249,7 +249,7 @@ def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) ->
         world.crack_set = CrackIndex()
     cracks = world.crack_set.sync(world.crack_surfaces)
     short = 0.25 * float(np.min(world.model.crack_spacing))
-    pairs_p, pairs_c = [], []
+    probe = np.full((len(points), OWNER_PROBES), -1, np.int64)  # per point, nearest first
     for c in np.unique(curves):
         mine, theirs = np.flatnonzero(curves == c), np.flatnonzero(curve == c)
         if len(theirs) == 0:
@@ -257,20 +257,21 @@ def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) ->
         k = min(OWNER_PROBES, len(theirs))
         distance, index = cKDTree(nodes[theirs]).query(points[mine], k=k)
         distance, index = distance.reshape(len(mine), k), index.reshape(len(mine), k)
-        near = distance <= radius[mine, None]
-        pairs_p.append(np.repeat(mine, k)[near.ravel()])
-        pairs_c.append(theirs[index[near]])
-    if not pairs_p or sum(len(p) for p in pairs_p) == 0:
-        return out
-    p, c = np.concatenate(pairs_p), np.concatenate(pairs_c)
-    start, end = points[p], nodes[c]
-    along = end - start
-    length = np.linalg.norm(along, axis=1, keepdims=True)
-    end = end - np.minimum(short, 0.5 * length) * np.divide(along, length,
-                                                           out=np.zeros_like(along),
-                                                           where=length > 0)
-    t, _, _ = crack_crossings(cracks, start, end, np.full(len(p), -1))
-    out[p[~np.isfinite(t)]] = True
+        probe[mine, :k] = np.where(distance <= radius[mine, None], theirs[index], -1)
+    # the nearest node first, the others only where it does not see (fewer segments)
+    for ranks in (slice(0, 1), slice(1, OWNER_PROBES)):
+        cand = np.where(out[:, None], -1, probe[:, ranks])
+        p, rank = np.nonzero(cand >= 0)
+        if len(p) == 0:
+            continue
+        start, end = points[p], nodes[cand[p, rank]]
+        along = end - start
+        length = np.linalg.norm(along, axis=1, keepdims=True)
+        end = end - np.minimum(short, 0.5 * length) * np.divide(along, length,
+                                                               out=np.zeros_like(along),
+                                                               where=length > 0)
+        t, _, _ = crack_crossings(cracks, start, end, np.full(len(p), -1))
+        out[p[~np.isfinite(t)]] = True
     return out
 
 
