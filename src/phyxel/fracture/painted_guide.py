@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phyxel.fracture.front import CrackFront, tangents
+from phyxel.fracture.front import CrackFront
 
 __all__ = ["GUIDE_REACH", "Guidance", "steer", "follow"]
 
@@ -86,46 +86,72 @@ def steer(world, fronts: list[CrackFront], stress: np.ndarray, spacing: np.ndarr
     outwards) and, along an ordered curve, turned toward the curve ahead (``_ahead``).
     ``stress`` (k, 6) and ``spacing`` (k,) are per crack node, in front order;
     ``histories`` per front. Returns the stress (unchanged) and what ``follow`` needs
-    (None: no painted front)."""
+    (None: no painted front). The fronts of one curve are steered together."""
     painted = _painted(world)
     if painted is None or not world.crack_settings:
         return stress, None
     guide = Guidance([], [], [])
-    out = stress  # (the stress is read as it is; see the module docstring)
-    start = 0
+    offsets = np.concatenate([[0], np.cumsum([f.count for f in fronts])]).astype(np.int64)
+    members: dict[int, list[int]] = {}
     for index, f in enumerate(fronts):
-        rows = slice(start, start + f.count)
-        start += f.count
         settings = world.crack_settings.get(f.crack)
         if settings is None or settings.curve < 0 or f.count < 2:
             continue
-        curve = settings.curve
-        geometric = histories[index] >= 1.0
         guide.fronts.append(index)
-        guide.curves.append(curve)
-        guide.geometric.append(geometric)
-        sample, place = painted.nearest(curve, f.nodes)
-        over = _over_curve(painted, sample, f.nodes, GUIDE_REACH * spacing[rows])
-        over &= _inner(painted, curve, place)
-        m = painted.normal[sample]
-        previous = f.direction[over]
-        size = np.linalg.norm(previous, axis=1)
-        # the last direction, on the painted surface; none yet: m × t, outwards
-        g = np.cross(m[over], tangents(f.nodes, f.closed)[over])
-        g[np.einsum("ij,ij->i", g, f.nodes[over] - f.nodes.mean(axis=0)) < 0] *= -1.0
-        g = np.where(size[:, None] > 0, previous, g)
-        g -= np.einsum("ij,ij->i", g, m[over])[:, None] * m[over]
-        length = np.linalg.norm(g, axis=1)
-        good = length > 1e-9 * np.maximum(size, 1.0)  # not straight across the surface
-        over[np.flatnonzero(over)[~good]] = False
-        if not over.any():
-            continue
-        g, previous, size = g[good] / length[good, None], previous[good], size[good]
-        if painted.ordered[curve]:
-            g = _ahead(painted, curve, sample[over], place[over], g, previous,
-                       spacing[rows][over])
-        f.direction[over] = g * np.where(size > 0, size, 1.0)[:, None]
-    return out, (guide if guide.fronts else None)
+        guide.curves.append(settings.curve)
+        guide.geometric.append(histories[index] >= 1.0)
+        members.setdefault(settings.curve, []).append(index)
+    for curve, indices in members.items():
+        local = np.concatenate([spacing[offsets[i]:offsets[i + 1]] for i in indices])
+        _steer_curve(painted, curve, [fronts[i] for i in indices], local)
+    return stress, (guide if guide.fronts else None)
+
+
+def _flat_tangents(nodes: np.ndarray, starts: np.ndarray, counts: np.ndarray,
+                   closed: np.ndarray) -> np.ndarray:
+    """``front.tangents`` of several fronts at once, their nodes concatenated (starts,
+    counts, closed per front)."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    first, last = starts[owner], starts[owner] + counts[owner] - 1
+    row = np.arange(len(nodes))
+    loop = closed[owner]
+    forward = np.where(row == last, np.where(loop, first, last), row + 1)
+    backward = np.where(row == first, np.where(loop, last, first), row - 1)
+    t = nodes[forward] - nodes[backward]
+    norm = np.linalg.norm(t, axis=1, keepdims=True)
+    return np.divide(t, norm, out=np.zeros_like(t), where=norm > 0)
+
+
+def _steer_curve(painted, curve: int, fronts: list[CrackFront], spacing: np.ndarray) -> None:
+    """``steer`` for the fronts of cracks on curve ``curve`` (spacing : per node of theirs)."""
+    counts = np.array([f.count for f in fronts], np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    nodes = np.concatenate([f.nodes for f in fronts])
+    direction = np.concatenate([f.direction for f in fronts]).astype(float)
+    centre = np.repeat(np.array([f.nodes.mean(axis=0) for f in fronts]), counts, axis=0)
+    sample, place = painted.nearest(curve, nodes)
+    over = _over_curve(painted, sample, nodes, GUIDE_REACH * spacing)
+    over &= _inner(painted, curve, place)
+    m = painted.normal[sample[over]]
+    previous = direction[over]
+    size = np.linalg.norm(previous, axis=1)
+    # the last direction, on the painted surface; none yet: m × t, outwards
+    t = _flat_tangents(nodes, starts, counts, np.array([f.closed for f in fronts], bool))
+    g = np.cross(m, t[over])
+    g[np.einsum("ij,ij->i", g, nodes[over] - centre[over]) < 0] *= -1.0
+    g = np.where(size[:, None] > 0, previous, g)
+    g -= np.einsum("ij,ij->i", g, m)[:, None] * m
+    length = np.linalg.norm(g, axis=1)
+    good = length > 1e-9 * np.maximum(size, 1.0)  # not straight across the surface
+    over[np.flatnonzero(over)[~good]] = False
+    if not over.any():
+        return
+    g, previous, size = g[good] / length[good, None], previous[good], size[good]
+    if painted.ordered[curve]:
+        g = _ahead(painted, curve, sample[over], place[over], g, previous, spacing[over])
+    direction[over] = g * np.where(size > 0, size, 1.0)[:, None]
+    for f, a, k in zip(fronts, starts, counts, strict=True):
+        f.direction = direction[a:a + k]
 
 
 AHEAD = 1.0
