@@ -223,6 +223,11 @@ OWNER_PROBES = 8
 against."""
 
 
+OWNER_CHUNK = 256
+"""Segments per crack-crossing query in ``_owned`` (each has the triangles within its length
+as candidates: the chunks bound the memory)."""
+
+
 def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) -> np.ndarray:
     """(m,) bool: painted points (m, 3) of curves ``curves`` (m,) that a front of a crack on
     the same curve may still reach: one of its OWNER_PROBES nearest crack nodes on that
@@ -270,8 +275,11 @@ def _owned(world, points: np.ndarray, curves: np.ndarray, radius: np.ndarray) ->
         end = end - np.minimum(short, 0.5 * length) * np.divide(along, length,
                                                                out=np.zeros_like(along),
                                                                where=length > 0)
-        t, _, _ = crack_crossings(cracks, start, end, np.full(len(p), -1))
-        out[p[~np.isfinite(t)]] = True
+        for a in range(0, len(p), OWNER_CHUNK):  # long segments have many candidates
+            rows = slice(a, a + OWNER_CHUNK)
+            t, _, _ = crack_crossings(cracks, start[rows], end[rows],
+                                      np.full(len(start[rows]), -1))
+            out[p[rows][~np.isfinite(t)]] = True
     return out
 
 
