@@ -29,12 +29,13 @@ def main(ply: str, out: str) -> None:
     image = Image.new("RGB", (SIZE, SIZE), (255, 255, 255))
     draw = ImageDraw.Draw(image)
     draw.rectangle([_pixel(-0.2, -0.2), _pixel(0.2, 0.2)], outline=(0, 0, 0))
-    draw.line([_pixel(*p) for p in ZIGZAG], fill=(255, 150, 150), width=5)
-    draw.line([_pixel(CUT_X, -0.2), _pixel(CUT_X, 0.2)], fill=(255, 150, 150), width=5)
+    draw.line([_pixel(*p) for p in ZIGZAG], fill=(255, 150, 150), width=9)
+    draw.line([_pixel(CUT_X, -0.2), _pixel(CUT_X, 0.2)], fill=(255, 150, 150), width=9)
     for rows, colour in ((fracture & (rest[:, 1] < 0.015), (150, 150, 255)),
                          (fracture & (rest[:, 1] > 0.045), (0, 0, 0))):
-        for x, z in rest[rows][:, [0, 2]]:
-            draw.point(_pixel(x, z), fill=colour)
+        for x, z in rest[rows][:, [0, 2]]:  # 2 px wide, so a cut reads over the paths
+            u, v = _pixel(x, z)
+            draw.rectangle([u - 1, v - 1, u, v], fill=colour)
     image.save(out)
 
 
