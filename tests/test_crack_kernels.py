@@ -8,9 +8,10 @@ growth of the embedding and cut arrays, and the propagation of several fronts at
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.spatial import cKDTree
 
-from phyxel.fracture import _kernels as fracture_kernels
+from phyxel.fracture import surface as surface_module
 from phyxel.fracture.front import CrackFront
 from phyxel.fracture.propagation import propagate, propagate_all
 from phyxel.fracture.stress import sample_stress
@@ -162,26 +163,26 @@ def test_stress_samples_are_the_mean_over_what_the_nearest_node_sees():
         np.testing.assert_allclose(got[p], w @ stress[seen] / w.sum(), rtol=1e-12, atol=1e-9)
 
 
-def test_block_scan_and_hash_grid_find_the_same_candidates():
+@pytest.mark.parametrize("fan", [False, True])
+def test_block_scan_and_hash_grid_find_the_same_candidates(monkeypatch, fan):
     rng = np.random.default_rng(3)
     surfaces = [_wavy_crack(rng, rng.uniform(-0.3, 0.3, 3), rng.normal(size=3), 0.2, 10)
                 for _ in range(4)]
+    if fan:  # a few large triangles (a new crack's first fan): their own grid
+        big = rng.uniform(-0.4, 0.4, (2, 1, 3)) + rng.normal(size=(2, 3, 3)) * 0.15
+        surfaces.append(CrackSurface(big))
     cracks = CrackSet(surfaces)
+    assert len(cracks) <= surface_module.BLOCK_SCAN
     points = rng.uniform(-0.5, 0.5, (400, 3))
     reach = rng.uniform(0.01, 0.2, len(points))
     offsets, cand, has = cracks.candidates(points, reach)  # few triangles: the block scan
-    assert len(cracks) <= 2048
-    cell, cells, start, order = cracks._grid(float(reach.max()) + cracks.reach)
-    grid_offsets = np.zeros(len(points) + 1, np.int64)
-    fracture_kernels.grid_candidates(points, reach, cracks.centres, cracks.radii, cracks.reach,
-                                     cells, cell, start, order, False, grid_offsets,
-                                     np.zeros(0, np.int64))
-    np.cumsum(grid_offsets[1:].copy(), out=grid_offsets[1:])
-    grid = np.zeros(grid_offsets[-1], np.int64)
-    fracture_kernels.grid_candidates(points, reach, cracks.centres, cracks.radii, cracks.reach,
-                                     cells, cell, start, order, True, grid_offsets, grid)
+    monkeypatch.setattr(surface_module, "BLOCK_SCAN", 0)
+    grid = CrackSet(surfaces)  # the same triangles through the hash grid(s)
+    grid_offsets, grid_cand, grid_has = grid.candidates(points, reach)
+    assert (len(grid._sizes()[1][0]) > 0) == fan  # the large ones apart only with a fan
     np.testing.assert_array_equal(offsets, grid_offsets)
-    np.testing.assert_array_equal(cand, grid)
+    np.testing.assert_array_equal(cand, grid_cand)
+    np.testing.assert_array_equal(has, grid_has)
     for p in range(len(points)):  # and both are the bounding-sphere test
         near = np.linalg.norm(cracks.centres - points[p], axis=1) <= reach[p] + cracks.radii
         np.testing.assert_array_equal(cand[offsets[p]:offsets[p + 1]], np.flatnonzero(near))

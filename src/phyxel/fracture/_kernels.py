@@ -484,6 +484,28 @@ def group_bounds(triangles, start, out_plane, out_slab, out_box, out_sphere, out
 
 
 @njit
+def merge_mapped(offsets_a, a, map_a, offsets_b, b, map_b, out_offsets, out):
+    """Row by row, the union of map_a[a] and map_b[b] in increasing order, for increasing
+    rows of a and b and increasing maps (two disjoint subsets' candidates in the indices of
+    the whole set): out_offsets (m+1,), out (len a + len b,)."""
+    m = offsets_a.shape[0] - 1
+    k = 0
+    out_offsets[0] = 0
+    for p in range(m):
+        i, i_end = offsets_a[p], offsets_a[p + 1]
+        j, j_end = offsets_b[p], offsets_b[p + 1]
+        while i < i_end or j < j_end:
+            if j == j_end or (i < i_end and map_a[a[i]] < map_b[b[j]]):
+                out[k] = map_a[a[i]]
+                i += 1
+            else:
+                out[k] = map_b[b[j]]
+                j += 1
+            k += 1
+        out_offsets[p + 1] = k
+
+
+@njit
 def merge_candidates(offsets_a, a, offsets_b, b, shift, out_offsets, out):
     """Row by row, the CSR a followed by the CSR b shifted by ``shift`` (b's indices come
     after a's, so increasing rows stay increasing): out_offsets (m+1,), out (len a + len b,)."""

@@ -23,6 +23,15 @@ BLOCK = 8
 BLOCK_SCAN = 2048
 """Up to this many triangles, candidates come from a scan over blocks of consecutive
 triangles (a step's swept triangles: a few hundred) instead of the hash grid."""
+LARGE_SHARE = 0.02
+"""Share of the triangles, the ones with the largest bounding spheres, that get a hash grid
+of their own: a grid query scans the cells within its reach plus the largest radius among
+the triangles it holds, and a few large ones (a new crack's first fan, the patches of a
+resampled front) would widen every query."""
+LONG_TAIL = 1.5
+"""The largest triangles get their own grid only when the largest radius exceeds this many
+times the radius below which 1 − LARGE_SHARE of them lie (a second query and a merge cost
+more than a slightly wider one)."""
 GROUP = 16
 """Triangles per run of ``CrackSet.groups``: neighbouring triangles of one crack (a patch,
 nearly flat and compact), few enough that a segment misses most runs' slabs and spheres,
@@ -112,8 +121,9 @@ class CrackSet:
         if t:
             _kernels.triangle_spheres(self.triangles, self.centres, self.radii)
         self.reach = float(self.radii.max(initial=0.0))
-        self._grids: dict[float, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._grids: dict[tuple[int, float], tuple] = {}
         self._block_spheres: tuple[np.ndarray, np.ndarray] | None = None
+        self._classes: tuple | None = None
         self._segment_grids: dict[float, tuple] = {}
         self._groups: TriangleGroups | None = None
         self._group_grids: dict[float, tuple] = {}
@@ -121,13 +131,29 @@ class CrackSet:
     def __len__(self) -> int:
         return len(self.triangles)
 
-    def _grid(self, span: float):
-        """The hash grid of the triangles' centres with a cell of at least ``span`` (a power
-        of two in metres, so queries of similar reach share one grid)."""
+    def _sizes(self) -> tuple:
+        """The triangles in two classes by bounding-sphere radius (LARGE_SHARE), each as
+        (indices (increasing), centres, radii, largest radius)."""
+        if self._classes is None:
+            cut = float(np.quantile(self.radii, 1.0 - LARGE_SHARE))
+            if self.reach <= LONG_TAIL * cut:  # no long tail: one grid costs less
+                cut = self.reach
+            classes = []
+            for members in (np.flatnonzero(self.radii <= cut), np.flatnonzero(self.radii > cut)):
+                radii = np.ascontiguousarray(self.radii[members])
+                classes.append((members, np.ascontiguousarray(self.centres[members]), radii,
+                                float(radii.max(initial=0.0))))
+            self._classes = tuple(classes)
+        return self._classes
+
+    def _grid(self, size_class: int, span: float):
+        """The hash grid of one size class's centres (``_sizes``) with a cell of at least
+        ``span`` (a power of two in metres, so queries of similar reach share one grid)."""
         cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
-        if cell not in self._grids:
-            self._grids[cell] = (cell, *_hash_grid(self.centres, cell))
-        return self._grids[cell]
+        if (size_class, cell) not in self._grids:
+            self._grids[size_class, cell] = (cell, *_hash_grid(self._sizes()[size_class][1],
+                                                               cell))
+        return self._grids[size_class, cell]
 
     def candidates(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CSR (offsets, indices) of the triangles that may meet a segment of length ≤ radius
@@ -144,14 +170,28 @@ class CrackSet:
             def query(fill, offsets, out):
                 _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK,
                                           centre, spread, fill, offsets, out)
-        else:
+            return _two_pass(m, query)
+        found = []
+        for size_class, (members, centres, radii, largest) in enumerate(self._sizes()):
+            if len(members) == 0:
+                continue
             # cells of half the search span or more: a query scans 3–5 cells a side
-            cell, cells, start, order = self._grid(0.5 * (float(reach.max()) + self.reach))
+            cell, cells, start, order = self._grid(size_class,
+                                                   0.5 * (float(reach.max()) + largest))
 
-            def query(fill, offsets, out):
-                _kernels.grid_candidates(points, reach, self.centres, self.radii, self.reach,
-                                         cells, cell, start, order, fill, offsets, out)
-        return _two_pass(m, query)
+            def query(fill, offsets, out, centres=centres, radii=radii, largest=largest,
+                      cell=cell, cells=cells, start=start, order=order):
+                _kernels.grid_candidates(points, reach, centres, radii, largest, cells, cell,
+                                         start, order, fill, offsets, out)
+            found.append(_two_pass(m, query))
+        (small, _, _, _), (large, _, _, _) = self._sizes()
+        if len(large) == 0:
+            return found[0]
+        offsets = np.zeros(m + 1, np.int64)
+        out = np.zeros(len(found[0][1]) + len(found[1][1]), np.int64)
+        _kernels.merge_mapped(found[0][0], found[0][1], small, found[1][0], found[1][1], large,
+                              offsets, out)
+        return offsets, out, np.diff(offsets) > 0
 
     def groups(self) -> TriangleGroups:
         """The triangles of each crack in Z-order of their centres (so that runs are compact
