@@ -253,16 +253,29 @@ def test_fronts_propagated_together_move_as_each_alone():
     assert any(np.abs(f.nodes - o).max() > 0 for f, o in zip(fronts, olds, strict=True))
 
 
-def test_embedding_through_the_rest_tree_equals_the_per_body_search():
+def test_embedding_takes_every_covering_node_of_its_body_else_the_nearest():
+    """The grid search of ``build_embedding`` against the definition, by brute force: a
+    point's nodes are those of its body with |P − X_j| < h_j, in increasing order; a point
+    no support reaches takes its body's nearest node."""
     rng = np.random.default_rng(6)
     X = rng.uniform(-0.5, 0.5, (300, 3))
     h = rng.uniform(0.1, 0.2, len(X))
+    h[7] = 0.45  # one large support: the grid's cells are sized by it
     node_body = (X[:, 0] > 0).astype(np.int64)
     points = rng.uniform(-0.8, 0.8, (200, 3))  # some beyond every support: nearest node
     point_body = rng.integers(0, 2, len(points))
-    plain = build_embedding(points, point_body, X, h, node_body)
-    fast = build_embedding(points, point_body, X, h, node_body, tree=cKDTree(X))
-    for name in ("offsets", "indices", "weight", "raw"):
-        np.testing.assert_array_equal(getattr(fast, name), getattr(plain, name))
-    assert np.all(node_body[fast.indices] == point_body[fast.source()])
-    assert np.any(np.diff(fast.offsets) == 1)
+    got = build_embedding(points, point_body, X, h, node_body)
+    distance = np.linalg.norm(points[:, None, :] - X[None, :, :], axis=2)
+    same = node_body[None, :] == point_body[:, None]
+    for p in range(len(points)):
+        want = np.flatnonzero(same[p] & (distance[p] < h))
+        if len(want) == 0:
+            want = [np.flatnonzero(same[p])[np.argmin(distance[p][same[p]])]]
+        np.testing.assert_array_equal(got.indices[got.offsets[p]:got.offsets[p + 1]], want)
+    r = distance[got.source(), got.indices] / h[got.indices]
+    assert np.any(np.diff(got.offsets) == 1)
+    several = np.repeat(np.diff(got.offsets) > 1, np.diff(got.offsets))
+    np.testing.assert_allclose(got.raw[several],
+                               (1 - 6 * r**2 + 8 * r**3 - 3 * r**4)[several], atol=1e-12)
+    total = np.bincount(got.source(), weights=got.weight)
+    np.testing.assert_allclose(total, 1.0, rtol=1e-12)

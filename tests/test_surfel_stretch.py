@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
 import phyxel.mechanics.rereference as rereference_module
 from phyxel import Simulation
@@ -60,8 +59,7 @@ def _world_points(sim, points: np.ndarray) -> np.ndarray:
     """Rest-space points carried by the current field, as the surfels are."""
     nodes = sim.nodes
     embedding = build_embedding(points, np.zeros(len(points), np.int32), nodes.rest_position,
-                                nodes.support_radius, nodes.body,
-                                tree=cKDTree(nodes.rest_position))
+                                nodes.support_radius, nodes.body)
     gradient = displacement_gradients(nodes, sim.neighborhood)
     return deform(embedding, points, np.zeros_like(points), nodes.rest_position,
                   nodes.displacement, gradient)[0]

@@ -99,7 +99,7 @@ def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> i
     nodes = world.nodes
     probe = visibility_points(world.surfels, rows)
     more = build_embedding(probe, bodies, nodes.rest_position, nodes.support_radius,
-                           nodes.body, tree=world.rest_tree)
+                           nodes.body)
     # its own crack: the nodes on the surfel's side of the local plane (behind its outward
     # normal); the other cracks: what the nearest node on that side sees
     source = more.source()

@@ -739,3 +739,76 @@ def point_jacobians(offsets, indices, raw, P, X, h, u, G, out_J):
         for a in range(3):
             for b in range(3):
                 out_J[p, a, b] += (outer[a, b] - mean[a] * sum_grad[b]) / total
+
+
+@njit
+def _cell_range(p, lo, cell, dims, out_first, out_last):
+    """The cells (clipped to the grid) a point ``p`` (3,) can reach within one cell size."""
+    for a in range(3):
+        c = int(np.floor((p[a] - lo[a]) / cell))
+        out_first[a] = max(c - 1, 0)
+        out_last[a] = min(c + 1, dims[a] - 1)
+
+
+@njit_parallel
+def embed_pair_counts(P, point_body, X, h, node_body, lo, cell, dims, cell_start, cell_nodes,
+                      out_count):
+    """out_count[p] = the nodes j of point p's body with |P_p − X_j| < h_j, found in a dense
+    grid of cells of size ``cell`` ≥ max h over the nodes (nodes sorted by cell, the nodes of
+    cell c are cell_nodes[cell_start[c]:cell_start[c + 1]], c = (ix · dims[1] + iy) · dims[2]
+    + iz, the cell of a node floor((X − lo) / cell))."""
+    m = P.shape[0]
+    for p in prange(m):
+        first = np.empty(3, np.int64)
+        last = np.empty(3, np.int64)
+        _cell_range(P[p], lo, cell, dims, first, last)
+        count = 0
+        for ix in range(first[0], last[0] + 1):
+            for iy in range(first[1], last[1] + 1):
+                for iz in range(first[2], last[2] + 1):
+                    c = (ix * dims[1] + iy) * dims[2] + iz
+                    for s in range(cell_start[c], cell_start[c + 1]):
+                        j = cell_nodes[s]
+                        if node_body[j] != point_body[p]:
+                            continue
+                        dx = P[p, 0] - X[j, 0]
+                        dy = P[p, 1] - X[j, 1]
+                        dz = P[p, 2] - X[j, 2]
+                        if np.sqrt(dx * dx + dy * dy + dz * dz) < h[j]:
+                            count += 1
+        out_count[p] = count
+
+
+@njit_parallel
+def embed_pair_fill(P, point_body, X, h, node_body, lo, cell, dims, cell_start, cell_nodes,
+                    offsets, out_indices):
+    """The pairs :func:`embed_pair_counts` counted, into out_indices[offsets[p]:offsets[p+1]],
+    each point's nodes in increasing order."""
+    m = P.shape[0]
+    for p in prange(m):
+        first = np.empty(3, np.int64)
+        last = np.empty(3, np.int64)
+        _cell_range(P[p], lo, cell, dims, first, last)
+        k = offsets[p]
+        for ix in range(first[0], last[0] + 1):
+            for iy in range(first[1], last[1] + 1):
+                for iz in range(first[2], last[2] + 1):
+                    c = (ix * dims[1] + iy) * dims[2] + iz
+                    for s in range(cell_start[c], cell_start[c + 1]):
+                        j = cell_nodes[s]
+                        if node_body[j] != point_body[p]:
+                            continue
+                        dx = P[p, 0] - X[j, 0]
+                        dy = P[p, 1] - X[j, 1]
+                        dz = P[p, 2] - X[j, 2]
+                        if np.sqrt(dx * dx + dy * dy + dz * dz) < h[j]:
+                            out_indices[k] = j
+                            k += 1
+        start = offsets[p]
+        for a in range(start + 1, k):  # insertion sort: a point has a few tens of nodes
+            value = out_indices[a]
+            b = a - 1
+            while b >= start and out_indices[b] > value:
+                out_indices[b + 1] = out_indices[b]
+                b -= 1
+            out_indices[b + 1] = value

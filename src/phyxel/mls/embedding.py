@@ -38,62 +38,75 @@ class Embedding:
         return self._source
 
 
+MAX_CELLS = 1 << 22
+"""The node grid of :func:`build_embedding` has at most this many cells (larger cells
+beyond it: a few far-flung nodes must not make the grid huge)."""
+
+
+def _node_grid(rest_position: np.ndarray, reach: float):
+    """A dense grid over the nodes with cells at least ``reach`` [m] wide: (lo, cell, dims,
+    cell_start, cell_nodes), the nodes of cell c = (ix · dims[1] + iy) · dims[2] + iz being
+    cell_nodes[cell_start[c]:cell_start[c + 1]]."""
+    lo = rest_position.min(axis=0)
+    extent = rest_position.max(axis=0) - lo
+    cell = max(reach, float(np.cbrt(np.prod(extent + reach) / MAX_CELLS)), 1e-12)
+    dims = (np.floor(extent / cell).astype(np.int64) + 1)
+    index = np.minimum(np.floor((rest_position - lo) / cell).astype(np.int64), dims - 1)
+    key = (index[:, 0] * dims[1] + index[:, 1]) * dims[2] + index[:, 2]
+    cell_nodes = np.argsort(key, kind="stable")
+    cell_start = np.searchsorted(key[cell_nodes], np.arange(int(np.prod(dims)) + 1))
+    return lo, cell, dims, cell_start.astype(np.int64), cell_nodes.astype(np.int64)
+
+
 def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: np.ndarray,
-                    support_radius: np.ndarray, node_body: np.ndarray,
-                    tree: cKDTree | None = None) -> Embedding:
-    """Embed rest-space points (m, 3) [m] in the nodes of their own body whose support
-    h_j covers them; a point no support reaches takes its nearest node. ``tree``, a cKDTree
-    over all of ``rest_position``, saves building one per body (few points, many nodes)."""
+                    support_radius: np.ndarray, node_body: np.ndarray) -> Embedding:
+    """Embed rest-space points (m, 3) [m] in the nodes j of their own body whose support
+    covers them, |P − X_j| < h_j; a point no support reaches takes its nearest node of its
+    body. The pairs are found in a grid over the nodes (``_kernels.embed_pair_counts``),
+    each point's nodes in increasing order."""
     m = len(points)
-    sources, targets = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-    if tree is not None and m:
-        pairs = cKDTree(points).sparse_distance_matrix(tree, float(support_radius.max()),
-                                                       output_type="ndarray")
-        pairs = pairs[(pairs["v"] < support_radius[pairs["j"]])
-                      & (node_body[pairs["j"]] == point_body[pairs["i"]])]
-        covered = np.zeros(m, bool)
-        covered[pairs["i"]] = True
-        sources.append(pairs["i"].astype(np.int64))
-        targets.append(pairs["j"].astype(np.int64))
-        lonely = np.flatnonzero(~covered)
-        if len(lonely):  # these take their nearest node of their own body
-            more = build_embedding(points[lonely], point_body[lonely], rest_position,
-                                   support_radius, node_body)
-            sources.append(lonely[more.source()])
-            targets.append(more.indices.astype(np.int64))
-        bodies = np.zeros(0, np.int64)  # all done
-    else:
-        bodies = np.unique(point_body)
-    for body in bodies:
-        members = np.flatnonzero(node_body == body)
-        pts = np.flatnonzero(point_body == body)
-        if len(members) == 0:
-            continue
-        tree = cKDTree(rest_position[members])
-        h = support_radius[members]
-        # all (point, node) pairs within the largest radius, found in C, then each node's own
-        pairs = cKDTree(points[pts]).sparse_distance_matrix(tree, float(h.max()),
-                                                            output_type="ndarray")
-        pairs = pairs[pairs["v"] < h[pairs["j"]]]
-        covered = np.zeros(len(pts), bool)
-        covered[pairs["i"]] = True
-        lonely = np.flatnonzero(~covered)
-        nearest = tree.query(points[pts[lonely]])[1] if len(lonely) else np.zeros(0, np.int64)
-        sources += [pts[pairs["i"]], pts[lonely]]
-        targets += [members[pairs["j"]], members[np.asarray(nearest, np.int64)]]
-    source, target = np.concatenate(sources), np.concatenate(targets)
-    order = np.argsort(source * len(rest_position) + target)  # by (point, node); unique
-    source, target = source[order], target[order]
-    counts = np.bincount(source, minlength=m).astype(np.int64)
+    points = np.ascontiguousarray(points, np.float64)
+    point_body = np.ascontiguousarray(point_body, np.int64)
+    node_body = np.ascontiguousarray(node_body, np.int64)
+    counts = np.zeros(m, np.int64)
     offsets = np.zeros(m + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    indices = target.astype(np.int32)
+    indices = np.zeros(0, np.int64)
+    if m and len(rest_position):
+        X = np.ascontiguousarray(rest_position, np.float64)
+        h = np.ascontiguousarray(support_radius, np.float64)
+        grid = _node_grid(X, float(h.max()))
+        _kernels.embed_pair_counts(points, point_body, X, h, node_body, *grid, counts)
+        np.cumsum(counts, out=offsets[1:])
+        indices = np.empty(int(offsets[-1]), np.int64)
+        _kernels.embed_pair_fill(points, point_body, X, h, node_body, *grid, offsets, indices)
+    lonely = np.flatnonzero(counts == 0)
+    if len(lonely):  # these take their nearest node of their own body
+        nearest = np.full(len(lonely), -1, np.int64)
+        for body in np.unique(point_body[lonely]):
+            members = np.flatnonzero(node_body == body)
+            if len(members) == 0:
+                continue
+            mine = point_body[lonely] == body
+            nearest[mine] = members[cKDTree(rest_position[members]).query(
+                points[lonely[mine]])[1]]
+        found = nearest >= 0
+        counts[lonely[found]] = 1
+        offsets = np.zeros(m + 1, dtype=np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        merged = np.empty(int(offsets[-1]), np.int64)
+        alone = np.zeros(m, bool)
+        alone[lonely[found]] = True
+        slot = np.repeat(alone, counts)
+        merged[slot] = nearest[found]
+        merged[~slot] = indices
+        indices = merged
+    indices = indices.astype(np.int32)
     weight, raw = np.empty(len(indices)), np.empty(len(indices))
     _kernels.embed_weights(offsets, indices, points, rest_position, support_radius, weight, raw)
     single = counts == 1
     weight[offsets[:-1][single]] = 1.0
     raw[offsets[:-1][single]] = np.maximum(raw[offsets[:-1][single]], 1e-12)
-    return Embedding(offsets, indices, weight, raw, source)
+    return Embedding(offsets, indices, weight, raw)
 
 
 def deform(embedding: Embedding, points: np.ndarray, normals: np.ndarray,

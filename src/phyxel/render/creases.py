@@ -91,20 +91,9 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
         return scale, lines
     position = np.ascontiguousarray(position, np.float64)
     normal = np.ascontiguousarray(normal, np.float64)
-    tree = cKDTree(position)
-    # each surfel's own search radius: one radius for all (the largest) finds every pair
-    # within it, tens of millions once fracture faces with larger surfels fill a small wall
-    found = tree.query_ball_point(position, SEARCH * radius, return_sorted=False)
-    counts = np.fromiter((len(f) for f in found), np.int64, k)
-    i = np.repeat(np.arange(k, dtype=np.int64), counts)
-    j = np.concatenate(found).astype(np.int64) if counts.sum() else np.zeros(0, np.int64)
-    distinct = i != j
-    i, j = i[distinct], j[distinct]
+    i, j = _creasing_pairs(position, SEARCH * radius, sheet, pairs)
     distance = np.linalg.norm(position[j] - position[i], axis=1)
-    span = max(max(max(p) for p in pairs), int(sheet.max())) + 1
-    code = np.unique([s * span + t for s, t in pairs])
-    keep = (distance < SEARCH * radius[i]) & np.isin(sheet[i].astype(np.int64) * span
-                                                     + sheet[j], code)
+    keep = distance < SEARCH * radius[i]
     fracture = None if kind is None else np.asarray(kind) == SHEET_FRACTURE
     if fracture is not None:
         # of a crack's two coincident faces, an outer surfel meets the one of its own piece:
@@ -155,6 +144,36 @@ def crease_clip_lines(position: np.ndarray, normal: np.ndarray, radius: np.ndarr
     unused = (lines[:, :, 2] >= 1.0) | ((lines[:, :, 0] == 0.0) & (lines[:, :, 1] == 0.0))
     lines[unused] = NO_LINE
     return scale, lines
+
+
+def _creasing_pairs(position: np.ndarray, reach: np.ndarray, sheet: np.ndarray,
+                    pairs: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Every (i, j), i ≠ j, with |P_j − P_i| ≤ reach_i whose sheets (s_i, s_j) are one of
+    ``pairs``, sorted by (i, j). Searched sheet by sheet: a surfel far from every crease
+    has only its own sheet's surfels near it, and those are never looked at (one search
+    among all surfels found ~30 neighbours per surfel of a grown, drawn-out gum, and took
+    most of a written frame)."""
+    members = {int(s): np.flatnonzero(sheet == s) for s in np.unique(sheet)}
+    found_i, found_j = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for s, t in pairs:
+        rows, targets = members.get(s), members.get(t)
+        if rows is None or targets is None:
+            continue
+        # each surfel's own search radius: one radius for all (the largest) finds every
+        # pair within it, tens of millions once fracture faces with larger surfels fill a
+        # small wall
+        found = cKDTree(position[targets]).query_ball_point(position[rows], reach[rows],
+                                                            return_sorted=False)
+        counts = np.fromiter((len(f) for f in found), np.int64, len(rows))
+        if counts.sum() == 0:
+            continue
+        found_i.append(np.repeat(rows, counts))
+        found_j.append(targets[np.concatenate(found).astype(np.int64)])
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    distinct = i != j
+    i, j = i[distinct], j[distinct]
+    order = np.lexsort((j, i))
+    return i[order], j[order]
 
 
 def _same_sheet_neighbors(position: np.ndarray, sheet: np.ndarray, rows: np.ndarray,

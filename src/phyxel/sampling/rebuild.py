@@ -125,8 +125,9 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     own = np.zeros(surfels.count, bool)
     if extra is not None:
         own[np.asarray(extra, np.int64)] = True
-    own[old_source[changed[embedding.indices]]] = True
-    rest = np.flatnonzero(~own)  # a re-reference lists all its bodies' surfels: none left
+    if not own.all():  # a re-reference lists all its bodies' surfels: nothing to add
+        own[old_source[changed[embedding.indices]]] = True
+    rest = np.flatnonzero(~own)
     if len(moved) and len(rest):
         near = cKDTree(X[moved]).sparse_distance_matrix(
             cKDTree(surfels.rest_position[rest]), float(h[moved].max()), output_type="ndarray")
@@ -140,11 +141,14 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     still = own.copy()
     if extra is not None:
         still[np.asarray(extra, np.int64)] = False  # moved surfels keep nothing
-    fresh, before = matching_pairs(old_source, embedding.indices,
-                                   still[old_source] & ~changed[embedding.indices],
-                                   rows[sub_source], sub.indices,
-                                   still[rows[sub_source]] & ~changed[sub.indices],
-                                   nodes.count)
+    if still.any():
+        fresh, before = matching_pairs(old_source, embedding.indices,
+                                       still[old_source] & ~changed[embedding.indices],
+                                       rows[sub_source], sub.indices,
+                                       still[rows[sub_source]] & ~changed[sub.indices],
+                                       nodes.count)
+    else:  # every re-embedded surfel moved: no pair carries over
+        fresh = before = np.zeros(0, np.int64)
     cut = PairCuts.empty(len(sub.indices))
     sub.raw[fresh] = embedding.raw[before]
     cut.crack[fresh] = world.surfel_cuts.crack[before]
@@ -168,12 +172,15 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
         cut_pairs(cracks, sub.offsets, sub.indices, probe, X, h[sub.indices],
                   reach * (1 + 1e-9), sub.raw, cut, test)
     normalise(sub, np.arange(len(rows)))
-    offsets, arrays, source = splice_rows(
-        embedding.offsets, rows, sub.offsets,
-        {"indices": embedding.indices, "weight": embedding.weight, "raw": embedding.raw,
-         "crack": world.surfel_cuts.crack, "point": world.surfel_cuts.point},
-        {"indices": sub.indices, "weight": sub.weight, "raw": sub.raw, "crack": cut.crack,
-         "point": cut.point})
+    new = {"indices": sub.indices, "weight": sub.weight, "raw": sub.raw, "crack": cut.crack,
+           "point": cut.point}
+    if len(rows) == surfels.count:  # all of them (a re-reference): the sub-CSR is the CSR
+        offsets, arrays, source = sub.offsets, new, sub_source
+    else:
+        offsets, arrays, source = splice_rows(
+            embedding.offsets, rows, sub.offsets,
+            {"indices": embedding.indices, "weight": embedding.weight, "raw": embedding.raw,
+             "crack": world.surfel_cuts.crack, "point": world.surfel_cuts.point}, new)
     world.embedding = Embedding(offsets, arrays["indices"].astype(np.int32), arrays["weight"],
                                 arrays["raw"], source)
     world.surfel_cuts = PairCuts(arrays["crack"].astype(np.int32), arrays["point"])
