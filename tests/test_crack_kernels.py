@@ -15,6 +15,7 @@ from phyxel.fracture.front import CrackFront
 from phyxel.fracture.propagation import propagate, propagate_all
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
+from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.embedding import Embedding, append_embedding, build_embedding
 from phyxel.mls.transparency import KAPPA, PairCuts, _refresh_partial, cut_pairs
 from tests.reference import weight
@@ -279,3 +280,27 @@ def test_embedding_takes_every_covering_node_of_its_body_else_the_nearest():
                                (1 - 6 * r**2 + 8 * r**3 - 3 * r**4)[several], atol=1e-12)
     total = np.bincount(got.source(), weights=got.weight)
     np.testing.assert_allclose(total, 1.0, rtol=1e-12)
+
+
+def test_heaviest_part_of_each_point_by_brute_force():
+    """``heaviest_parts`` (``fracture.surfel_parts``) against its definition: per point,
+    the parts among its pairs of positive raw weight, and the one with the largest sum
+    (the smallest label among equal sums)."""
+    rng = np.random.default_rng(3)
+    counts = rng.integers(0, 12, 500)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    indices = rng.integers(0, 60, offsets[-1]).astype(np.int32)
+    raw = np.round(rng.uniform(-0.3, 1.0, offsets[-1]) * 4) / 4  # zeros, negatives, ties
+    labels = rng.integers(0, 4, 60).astype(np.int64)
+    best, parts = np.empty(500, np.int64), np.empty(500, np.int64)
+    mls_kernels.heaviest_parts(offsets, indices, raw, labels, best, parts)
+    for p in range(500):
+        k = np.arange(offsets[p], offsets[p + 1])
+        k = k[raw[k] > 0]
+        sums = {}
+        for q in k:
+            sums[labels[indices[q]]] = sums.get(labels[indices[q]], 0.0) + raw[q]
+        assert parts[p] == len(sums)
+        want = min(sums, key=lambda part: (-sums[part], part)) if sums else -1
+        assert best[p] == want
+    assert (parts > 1).sum() > 50 and (parts == 0).sum() > 5

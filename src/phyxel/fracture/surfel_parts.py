@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.transparency import _sub_csr, normalise
 
 __all__ = ["follow_one_part"]
@@ -34,24 +35,18 @@ def follow_one_part(world) -> np.ndarray:
     labels = fragment_labels(world).astype(np.int64)
     if labels.max(initial=0) == 0:
         return np.zeros(0, np.int64)
-    source = embedding.source()
-    part = labels[embedding.indices]
-    live = embedding.raw > 0.0
-    # the raw weight each surfel puts on each part, and its heaviest part
-    width = np.int64(labels.max() + 1)
-    keys, inverse = np.unique(source[live] * width + part[live], return_inverse=True)
-    mass = np.bincount(inverse, weights=embedding.raw[live])
-    owner = keys // width
-    order = np.lexsort((-mass, owner))  # per surfel, heaviest part first
-    first = order[np.flatnonzero(np.diff(owner[order], prepend=-1))]
-    best = np.full(world.surfels.count, -1, np.int64)
-    best[owner[first]] = keys[first] % width
-    parts_per_surfel = np.bincount(owner, minlength=world.surfels.count)
+    # the part holding most of each surfel's raw weight, and how many parts it weighs
+    best = np.empty(world.surfels.count, np.int64)
+    parts_per_surfel = np.empty(world.surfels.count, np.int64)
+    mls_kernels.heaviest_parts(embedding.offsets, embedding.indices, embedding.raw, labels,
+                               best, parts_per_surfel)
     mixed = np.flatnonzero(parts_per_surfel > 1)
     changed = [mixed]
     if len(mixed):
-        drop = live & (parts_per_surfel[source] > 1) & (part != best[source])
-        embedding.raw[drop] = 0.0
+        sub_offsets, pairs = _sub_csr(embedding.offsets, mixed)
+        rows = np.repeat(mixed, np.diff(sub_offsets))
+        drop = (embedding.raw[pairs] > 0.0) & (labels[embedding.indices[pairs]] != best[rows])
+        embedding.raw[pairs[drop]] = 0.0
         normalise(embedding, mixed)
     # surfels that see no node: their nearest node alone (by rest distance)
     blind = np.flatnonzero((parts_per_surfel == 0) & (np.diff(embedding.offsets) > 0))

@@ -812,3 +812,54 @@ def embed_pair_fill(P, point_body, X, h, node_body, lo, cell, dims, cell_start, 
                 out_indices[b + 1] = out_indices[b]
                 b -= 1
             out_indices[b + 1] = value
+
+
+@njit_parallel
+def heaviest_parts(offsets, indices, raw, labels, out_best, out_parts):
+    """Per point p of an embedding CSR: the number of distinct parts ``labels[j]`` among its
+    pairs with raw weight > 0 (out_parts[p]) and the part holding most of its raw weight
+    (out_best[p]; the smallest label among equal sums, −1 with no such pair). Each part's
+    sum is added up in pair order."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        start, stop = offsets[p], offsets[p + 1]
+        first = -1
+        single = True
+        for k in range(start, stop):
+            if raw[k] > 0.0:
+                if first < 0:
+                    first = k
+                elif labels[indices[k]] != labels[indices[first]]:
+                    single = False
+                    break
+        if first < 0:
+            out_best[p] = -1
+            out_parts[p] = 0
+            continue
+        if single:
+            out_best[p] = labels[indices[first]]
+            out_parts[p] = 1
+            continue
+        parts = 0
+        best = -1
+        best_mass = 0.0
+        for k in range(start, stop):
+            if not raw[k] > 0.0:
+                continue
+            part = labels[indices[k]]
+            seen = False
+            for q in range(start, k):
+                if raw[q] > 0.0 and labels[indices[q]] == part:
+                    seen = True
+                    break
+            if seen:
+                continue
+            parts += 1
+            mass = 0.0
+            for q in range(k, stop):
+                if raw[q] > 0.0 and labels[indices[q]] == part:
+                    mass += raw[q]
+            if best < 0 or mass > best_mass or (mass == best_mass and part < best):
+                best, best_mass = part, mass
+        out_best[p] = best
+        out_parts[p] = parts
