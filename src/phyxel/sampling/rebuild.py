@@ -157,6 +157,7 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
     new_pair[fresh] = False
     fracture = surfels.kind[rows[sub_source]] == SHEET_FRACTURE
     side_test = new_pair & fracture
+    lowered = len(fresh) > 0 or side_test.any() or bool(len(cracks) and new_pair.any())
     if side_test.any():  # a fracture surfel sees its own side of its face only
         normal = surfels.rest_normal[rows[sub_source[side_test]]]
         sub.raw[side_test] *= own_side(X[sub.indices[side_test]]
@@ -171,7 +172,8 @@ def _rebuild_embedding(world, changed: np.ndarray, extra: np.ndarray | None,
                       np.linalg.norm(X[sub.indices] - probe[sub_source], axis=1))
         cut_pairs(cracks, sub.offsets, sub.indices, probe, X, h[sub.indices],
                   reach * (1 + 1e-9), sub.raw, cut, test)
-    normalise(sub, np.arange(len(rows)))
+    if lowered:  # else build_embedding's weights are the raw ones normalised already
+        normalise(sub, np.arange(len(rows)))
     new = {"indices": sub.indices, "weight": sub.weight, "raw": sub.raw, "crack": cut.crack,
            "point": cut.point}
     if len(rows) == surfels.count:  # all of them (a re-reference): the sub-CSR is the CSR
