@@ -188,13 +188,16 @@ def resample(world, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     until every checked node above the minimum radius has Ω ≥ min(Ω_min, initial Ω) or
     MAX_PASSES ran out. Returns the parent of each added node (the added nodes are the last
     rows, in order)."""
-    settle_surfel_cuts(world)  # the embeddings carried over must be cut first
     start = world.nodes.count
     lineage = []
     for _ in range(MAX_PASSES):
         parents, counts = deficient_nodes(world, rows)
         if len(parents) == 0:
             break
+        # the embeddings carried over must be cut first (nothing before reads them: while a
+        # tear runs, settling at every check, most of which split nothing, was most of the
+        # frame)
+        settle_surfel_cuts(world)
         order = np.argsort(parents)
         changed, owner = _split(world, parents[order], counts[order], rng)
         if not changed.any():
