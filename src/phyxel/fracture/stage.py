@@ -38,7 +38,6 @@ from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface
 from phyxel.fracture.surfel_cuts import near_nodes
 from phyxel.fracture.surfels import emit_surfels
-from phyxel.fracture.tip_stress import with_tip_reading
 from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
 from phyxel.mls.transparency import cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
@@ -200,7 +199,6 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
                                    nodes.support_radius, fracture_stress(world),
                                    probes)
-    stress, anchor = with_tip_reading(world, points, away, closest, stress, anchor)
     return stress, anchor, closest
 
 
