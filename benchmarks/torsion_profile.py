@@ -14,7 +14,8 @@ torsion (side b, free length L between the grips, relative grip rotation Ω t):
 - the crack nodes' stress readings over the threshold: the support-wide mean half a spacing
   ahead (what the fronts use, ``stage._front_stress``), a tip-scale mean (0.25 spacings
   ahead, over the nodes within one spacing) and the nearest node's own stress; their depth
-  below the surface in node spacings; the share active in the frame's last step.
+  below the surface in node spacings; the share active in the frame's last step;
+- the largest piece of the node graph over the live pairs and over the uncut pairs only.
 
 Run it with PHYXEL_THREADS=1. The scene must twist one body about the x axis through
 (0, y₀, 0) with two ``moving`` constraints of opposite angular velocity, as Fig. 11 does.
@@ -26,6 +27,8 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from phyxel import Simulation, load_scene
 from phyxel.fracture import stage
@@ -68,6 +71,21 @@ def _fronts(sim: Simulation) -> None:
           f"tip-scale {_pct(principal_stress(tip)[0] / limit)}, "
           f"own node {_pct(principal_stress(S[closest])[0] / limit)}; "
           f"depth [spacings] {_pct(depth)}")
+
+
+def _largest_pieces(sim: Simulation) -> str:
+    """Nodes in the largest connected piece of the node graph over the live pairs (ω' > 0,
+    what ``Simulation.fragments`` counts) and over the uncut pairs only (ω' = ω)."""
+    nbr = sim.neighborhood
+    n = sim.nodes.count
+    live = nbr.transparency_weight > 0
+    out = []
+    for keep in (live, live & (nbr.transparency_weight >= nbr.weight * (1 - 1e-12))):
+        graph = coo_matrix((np.ones(int(keep.sum())), (nbr.sources()[keep], nbr.indices[keep])),
+                           shape=(n, n))
+        _, labels = connected_components(graph, directed=False)
+        out.append(int(np.bincount(labels).max()))
+    return f"largest piece over ω' > 0: {out[0]} of {n} nodes, over uncut pairs: {out[1]}"
 
 
 def main() -> None:
@@ -125,6 +143,7 @@ def main() -> None:
         print("  core λ₁/thr.: ", " ".join(f"{v:5.2f}" for v in core))
         print("  shell λ₁/thr.:", " ".join(f"{v:5.2f}" for v in shell))
         print("  energy share: ", " ".join(f"{v:5.2f}" for v in stored))
+        print("  " + _largest_pieces(sim))
         if sim._world.fronts:
             _fronts(sim)
 
