@@ -751,45 +751,21 @@ def _cell_range(p, lo, cell, dims, out_first, out_last):
 
 
 @njit_parallel
-def embed_pair_counts(P, point_body, X, h, node_body, lo, cell, dims, cell_start, cell_nodes,
-                      out_count):
-    """out_count[p] = the nodes j of point p's body with |P_p − X_j| < h_j, found in a dense
-    grid of cells of size ``cell`` ≥ max h over the nodes (nodes sorted by cell, the nodes of
-    cell c are cell_nodes[cell_start[c]:cell_start[c + 1]], c = (ix · dims[1] + iy) · dims[2]
-    + iz, the cell of a node floor((X − lo) / cell))."""
-    m = P.shape[0]
-    for p in prange(m):
-        first = np.empty(3, np.int64)
-        last = np.empty(3, np.int64)
-        _cell_range(P[p], lo, cell, dims, first, last)
-        count = 0
-        for ix in range(first[0], last[0] + 1):
-            for iy in range(first[1], last[1] + 1):
-                for iz in range(first[2], last[2] + 1):
-                    c = (ix * dims[1] + iy) * dims[2] + iz
-                    for s in range(cell_start[c], cell_start[c + 1]):
-                        j = cell_nodes[s]
-                        if node_body[j] != point_body[p]:
-                            continue
-                        dx = P[p, 0] - X[j, 0]
-                        dy = P[p, 1] - X[j, 1]
-                        dz = P[p, 2] - X[j, 2]
-                        if np.sqrt(dx * dx + dy * dy + dz * dz) < h[j]:
-                            count += 1
-        out_count[p] = count
-
-
-@njit_parallel
-def embed_pair_fill(P, point_body, X, h, node_body, lo, cell, dims, cell_start, cell_nodes,
-                    offsets, out_indices):
-    """The pairs :func:`embed_pair_counts` counted, into out_indices[offsets[p]:offsets[p+1]],
+def embed_pairs(P, point_body, X, h, node_body, lo, cell, dims, cell_start, cell_nodes, fill,
+                offsets, out_indices):
+    """The nodes j of point p's body with |P_p − X_j| < h_j, found in a dense grid of cells
+    of size ``cell`` ≥ max h over the nodes (nodes sorted by cell, the nodes of cell c are
+    cell_nodes[cell_start[c]:cell_start[c + 1]], c = (ix · dims[1] + iy) · dims[2] + iz,
+    the cell of a node floor((X − lo) / cell)). With fill = False, counts them into
+    offsets[p + 1]; with fill = True writes them to out_indices[offsets[p]:offsets[p + 1]],
     each point's nodes in increasing order."""
     m = P.shape[0]
     for p in prange(m):
         first = np.empty(3, np.int64)
         last = np.empty(3, np.int64)
         _cell_range(P[p], lo, cell, dims, first, last)
-        k = offsets[p]
+        start = offsets[p] if fill else 0
+        k = start
         for ix in range(first[0], last[0] + 1):
             for iy in range(first[1], last[1] + 1):
                 for iz in range(first[2], last[2] + 1):
@@ -802,9 +778,12 @@ def embed_pair_fill(P, point_body, X, h, node_body, lo, cell, dims, cell_start, 
                         dy = P[p, 1] - X[j, 1]
                         dz = P[p, 2] - X[j, 2]
                         if np.sqrt(dx * dx + dy * dy + dz * dz) < h[j]:
-                            out_indices[k] = j
+                            if fill:
+                                out_indices[k] = j
                             k += 1
-        start = offsets[p]
+        if not fill:
+            offsets[p + 1] = k
+            continue
         for a in range(start + 1, k):  # insertion sort: a point has a few tens of nodes
             value = out_indices[a]
             b = a - 1

@@ -62,7 +62,7 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
                     support_radius: np.ndarray, node_body: np.ndarray) -> Embedding:
     """Embed rest-space points (m, 3) [m] in the nodes j of their own body whose support
     covers them, |P − X_j| < h_j; a point no support reaches takes its nearest node of its
-    body. The pairs are found in a grid over the nodes (``_kernels.embed_pair_counts``),
+    body. The pairs are found in a grid over the nodes (``_kernels.embed_pairs``),
     each point's nodes in increasing order."""
     m = len(points)
     points = np.ascontiguousarray(points, np.float64)
@@ -75,10 +75,13 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
         X = np.ascontiguousarray(rest_position, np.float64)
         h = np.ascontiguousarray(support_radius, np.float64)
         grid = _node_grid(X, float(h.max()))
-        _kernels.embed_pair_counts(points, point_body, X, h, node_body, *grid, counts)
+        _kernels.embed_pairs(points, point_body, X, h, node_body, *grid, False, offsets,
+                             indices)
+        counts = offsets[1:].copy()
         np.cumsum(counts, out=offsets[1:])
         indices = np.empty(int(offsets[-1]), np.int64)
-        _kernels.embed_pair_fill(points, point_body, X, h, node_body, *grid, offsets, indices)
+        _kernels.embed_pairs(points, point_body, X, h, node_body, *grid, True, offsets,
+                             indices)
     lonely = np.flatnonzero(counts == 0)
     if len(lonely):  # these take their nearest node of their own body
         nearest = np.full(len(lonely), -1, np.int64)
