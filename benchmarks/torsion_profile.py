@@ -49,14 +49,7 @@ def _pct(values: np.ndarray) -> str:
 def _fronts(sim: Simulation) -> None:
     w = sim._world
     nodes = w.nodes
-    points = np.concatenate([f.nodes for f in w.fronts])
-    direction = np.concatenate([f.direction for f in w.fronts])
-    centre = np.concatenate([np.broadcast_to(f.nodes.mean(axis=0), f.nodes.shape)
-                             for f in w.fronts])
-    has = np.linalg.norm(direction, axis=1) > 0
-    away = np.where(has[:, None], direction, points - centre)
-    away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-300)
-    _, closest = w.rest_tree.query(points)
+    points, away, closest = stage.probe_directions(w)  # where the stage reads the stress
     S = fracture_stress(w)
     step = nodes.spacing[closest, None] * away
     wide, anchor = sample_stress(w.rest_tree, w.neighborhood, nodes.rest_position,

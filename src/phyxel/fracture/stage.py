@@ -186,6 +186,18 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     relaxed. Returns the stress (k, 6), the node nearest each probe (−1: none covers it)
     and the node nearest each crack node."""
     nodes = world.nodes
+    points, away, closest = probe_directions(world)
+    probes = points + AHEAD * nodes.spacing[closest, None] * away
+    stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
+                                   nodes.support_radius, fracture_stress(world),
+                                   probes)
+    return stress, anchor, closest
+
+
+def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every crack node (k, 3), the unit direction ahead of it in which its stress is read
+    (its last propagation direction; a new loop's nodes, away from its centre), and the
+    node nearest it (k,)."""
     points = np.concatenate([f.nodes for f in world.fronts])
     direction = np.concatenate([f.direction for f in world.fronts])
     centre = np.concatenate([np.broadcast_to(f.nodes.mean(axis=0), f.nodes.shape)
@@ -195,11 +207,7 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     length = np.linalg.norm(away, axis=1, keepdims=True)
     away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
     _, closest = world.rest_tree.query(points)
-    probes = points + AHEAD * nodes.spacing[closest, None] * away
-    stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
-                                   nodes.support_radius, fracture_stress(world),
-                                   probes)
-    return stress, anchor, closest
+    return points, away, closest
 
 
 def _set_targets(world, moves: list, snap: np.ndarray) -> None:
