@@ -88,3 +88,47 @@ def test_unique_cells_equal_numpys_unique_rows():
         got_cells, got_flags = _unique_cells(cells, flags)
         np.testing.assert_array_equal(got_cells, expected[:, :3])
         np.testing.assert_array_equal(got_flags, expected[:, 3])
+
+
+def test_run_candidates_are_the_runs_whose_sphere_comes_within_reach_by_scan_and_by_grid():
+    from phyxel.fracture import surface
+
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-1, 1, (300, 3))
+    reach = rng.uniform(0.0, 0.3, 300)
+    for triangles in (40, 1900, 6000):  # block scans of few runs; the hash grid of many
+        corners = rng.uniform(-1, 1, (triangles, 1, 3)) + rng.normal(0, 0.03, (triangles, 3, 3))
+        cracks = CrackSet([CrackSurface(corners)])
+        groups = cracks.groups()
+        offsets, found, has = cracks.group_candidates(points, reach)
+        gap = np.linalg.norm(points[:, None] - groups.sphere[None, :, :3], axis=2)
+        within = gap <= reach[:, None] + groups.sphere[None, :, 3]
+        for p in range(len(points)):
+            np.testing.assert_array_equal(found[offsets[p]:offsets[p + 1]],
+                                          np.flatnonzero(within[p]))
+        np.testing.assert_array_equal(has, within.any(axis=1))
+        assert (len(groups) <= surface.BLOCK_SCAN // GROUP) == (triangles < 6000)
+
+
+def test_near_nodes_are_the_nodes_within_the_radius_of_some_point():
+    from phyxel.mls import _kernels
+    from phyxel.mls.embedding import node_grid
+
+    rng = np.random.default_rng(5)
+    X = rng.uniform(0, 1, (3000, 3)) * [1.0, 0.2, 0.6]
+    points = rng.uniform(-0.2, 1.2, (60, 3))
+    group = (rng.random(60) < 0.5).astype(np.int64)
+    radius = 0.08
+    grid = node_grid(X, radius)
+    lo, cell, dims, start, members = grid
+    key = np.minimum(np.floor((X - lo) / cell).astype(np.int64), dims - 1)
+    key = (key[:, 0] * dims[1] + key[:, 1]) * dims[2] + key[:, 2]
+    np.testing.assert_array_equal(members, np.argsort(key, kind="stable"))
+    np.testing.assert_array_equal(start, np.searchsorted(np.sort(key),
+                                                         np.arange(int(np.prod(dims)) + 1)))
+    first, any_ = np.zeros(3000, bool), np.zeros(3000, bool)
+    _kernels.mark_near_nodes(points, group, X, radius, *grid, first, any_)
+    close = np.linalg.norm(points[:, None] - X[None], axis=2) <= radius
+    np.testing.assert_array_equal(any_, close.any(axis=0))
+    np.testing.assert_array_equal(first, close[group == 0].any(axis=0))
+    assert 0 < first.sum() < any_.sum() < 3000

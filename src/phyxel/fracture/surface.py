@@ -127,6 +127,7 @@ class CrackSet:
         self._segment_grids: dict[float, tuple] = {}
         self._groups: TriangleGroups | None = None
         self._group_grids: dict[float, tuple] = {}
+        self._group_blocks: tuple[np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -226,6 +227,17 @@ class CrackSet:
         reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
         centres = np.ascontiguousarray(groups.sphere[:, :3])
         radii = np.ascontiguousarray(groups.sphere[:, 3])
+        if len(groups) <= BLOCK_SCAN // GROUP:  # few runs (one step's): scan blocks of them
+            if self._group_blocks is None:
+                count = -(-len(groups) // BLOCK)
+                self._group_blocks = (np.zeros((count, 3)), np.zeros(count))
+                _kernels.block_spheres(centres, radii, BLOCK, *self._group_blocks)
+            centre, spread = self._group_blocks
+
+            def scan(fill, offsets, out):
+                _kernels.block_candidates(points, reach, centres, radii, BLOCK, centre, spread,
+                                          fill, offsets, out)
+            return _two_pass(m, scan)
         # cells of half the search span or more: a query scans 3–5 cells a side
         span = 0.5 * (float(reach.max()) + float(radii.max()))
         cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))

@@ -21,12 +21,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from phyxel.fracture.surface import CrackSet
 from phyxel.fracture.surfel_parts import follow_one_part
 from phyxel.fracture.surfels import visibility_points
 from phyxel.mls import _kernels as mls_kernels
+from phyxel.mls.embedding import node_grid
 from phyxel.mls.transparency import cut_embedding
 
 __all__ = ["PendingCuts", "near_nodes", "settle_surfel_cuts"]
@@ -79,10 +79,9 @@ def near_nodes(world, centres: list[np.ndarray], swept: CrackSet,
         keys, extra = _unique_cells(keys, extra)  # (cell, from ``more``)
         points = (keys + 0.5) * cell
         radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-        pairs = cKDTree(points).sparse_distance_matrix(world.rest_tree, radius,
-                                                       output_type="ndarray")
-        masks[0][pairs["j"][extra[pairs["i"]] == 0]] = True
-        masks[1][pairs["j"]] = True
+        X = np.ascontiguousarray(nodes.rest_position)
+        mls_kernels.mark_near_nodes(points, extra, X, radius, *node_grid(X, radius), masks[0],
+                                    masks[1])
     return masks[0] if more is None else (masks[0], masks[1])
 
 

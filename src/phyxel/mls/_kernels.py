@@ -750,6 +750,54 @@ def _cell_range(p, lo, cell, dims, out_first, out_last):
         out_last[a] = min(c + 1, dims[a] - 1)
 
 
+@njit
+def sort_into_cells(X, lo, cell, dims, out_start, out_nodes):
+    """A counting sort of the points X (n, 3) into the dense grid of ``embed_pairs``: the
+    points of cell c = (ix · dims[1] + iy) · dims[2] + iz, ix = min(floor((X − lo) / cell),
+    dims − 1), are out_nodes[out_start[c]:out_start[c + 1]], in increasing order."""
+    n = X.shape[0]
+    key = np.empty(n, np.int64)
+    out_start[:] = 0
+    for i in range(n):
+        k = 0
+        for c in range(3):
+            k = k * dims[c] + min(np.int64(np.floor((X[i, c] - lo[c]) / cell)), dims[c] - 1)
+        key[i] = k
+        out_start[k + 1] += 1
+    for c in range(out_start.shape[0] - 1):
+        out_start[c + 1] += out_start[c]
+    cursor = out_start[:-1].copy()
+    for i in range(n):
+        out_nodes[cursor[key[i]]] = i
+        cursor[key[i]] += 1
+
+
+@njit
+def mark_near_nodes(P, group, X, radius, lo, cell, dims, cell_start, cell_nodes, out_first,
+                    out_any):
+    """The nodes within ``radius`` [m] of some point P[p] (|P_p − X_j| ≤ radius), found in
+    the dense node grid of ``embed_pairs`` (cells of at least ``radius``): out_any[j] set
+    for every such node, out_first[j] for those near a point of group 0."""
+    r2 = radius * radius
+    first = np.empty(3, np.int64)
+    last = np.empty(3, np.int64)
+    for p in range(P.shape[0]):
+        _cell_range(P[p], lo, cell, dims, first, last)
+        for ix in range(first[0], last[0] + 1):
+            for iy in range(first[1], last[1] + 1):
+                for iz in range(first[2], last[2] + 1):
+                    c = (ix * dims[1] + iy) * dims[2] + iz
+                    for s in range(cell_start[c], cell_start[c + 1]):
+                        j = cell_nodes[s]
+                        dx = P[p, 0] - X[j, 0]
+                        dy = P[p, 1] - X[j, 1]
+                        dz = P[p, 2] - X[j, 2]
+                        if dx * dx + dy * dy + dz * dz <= r2:
+                            out_any[j] = True
+                            if group[p] == 0:
+                                out_first[j] = True
+
+
 @njit_parallel
 def embed_pairs(P, point_body, X, h, node_body, lo, cell, dims, cell_start, cell_nodes, fill,
                 offsets, out_indices):

@@ -14,8 +14,8 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Embedding", "build_embedding", "deform", "append_embedding", "point_gradient",
-           "point_jacobian"]
+__all__ = ["Embedding", "build_embedding", "node_grid", "deform", "append_embedding",
+           "point_gradient", "point_jacobian"]
 
 
 @dataclass
@@ -43,7 +43,7 @@ MAX_CELLS = 1 << 22
 beyond it: a few far-flung nodes must not make the grid huge)."""
 
 
-def _node_grid(rest_position: np.ndarray, reach: float):
+def node_grid(rest_position: np.ndarray, reach: float):
     """A dense grid over the nodes with cells at least ``reach`` [m] wide: (lo, cell, dims,
     cell_start, cell_nodes), the nodes of cell c = (ix · dims[1] + iy) · dims[2] + iz being
     cell_nodes[cell_start[c]:cell_start[c + 1]]."""
@@ -51,11 +51,11 @@ def _node_grid(rest_position: np.ndarray, reach: float):
     extent = rest_position.max(axis=0) - lo
     cell = max(reach, float(np.cbrt(np.prod(extent + reach) / MAX_CELLS)), 1e-12)
     dims = (np.floor(extent / cell).astype(np.int64) + 1)
-    index = np.minimum(np.floor((rest_position - lo) / cell).astype(np.int64), dims - 1)
-    key = (index[:, 0] * dims[1] + index[:, 1]) * dims[2] + index[:, 2]
-    cell_nodes = np.argsort(key, kind="stable")
-    cell_start = np.searchsorted(key[cell_nodes], np.arange(int(np.prod(dims)) + 1))
-    return lo, cell, dims, cell_start.astype(np.int64), cell_nodes.astype(np.int64)
+    cell_start = np.empty(int(dims[0] * dims[1] * dims[2]) + 1, np.int64)
+    cell_nodes = np.empty(len(rest_position), np.int64)
+    _kernels.sort_into_cells(np.ascontiguousarray(rest_position, np.float64), lo, cell, dims,
+                             cell_start, cell_nodes)
+    return lo, cell, dims, cell_start, cell_nodes
 
 
 def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: np.ndarray,
@@ -74,7 +74,7 @@ def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: n
     if m and len(rest_position):
         X = np.ascontiguousarray(rest_position, np.float64)
         h = np.ascontiguousarray(support_radius, np.float64)
-        grid = _node_grid(X, float(h.max()))
+        grid = node_grid(X, float(h.max()))
         _kernels.embed_pairs(points, point_body, X, h, node_body, *grid, False, offsets,
                              indices)
         counts = offsets[1:].copy()
