@@ -64,3 +64,29 @@ def test_empty_index_has_no_candidates():
     offsets, indices, has = index.candidates(np.zeros((3, 3)), 1.0)
     assert len(index) == 0 and offsets.tolist() == [0, 0, 0, 0] and len(indices) == 0
     assert not has.any()
+
+
+def test_every_crack_takes_the_segments_of_its_own_fronts_in_order():
+    from phyxel.fracture.front import CrackFront
+    from phyxel.fracture.surface import set_crack_fronts
+
+    rng = np.random.default_rng(2)
+    fronts = [CrackFront(rng.normal(size=(k, 3)), closed=closed, crack=crack)
+              for k, closed, crack in [(5, True, 2), (1, False, 0), (4, False, 2), (2, True, 0),
+                                       (1, True, 3), (7, False, 2), (3, True, 0)]]
+    surfaces = [CrackSurface(np.zeros((0, 3, 3))) for _ in range(5)]
+    set_crack_fronts(surfaces, fronts)
+    for crack, surface in enumerate(surfaces):
+        mine = [f for f in fronts if f.crack == crack]
+        expected = [np.stack([f.nodes, np.roll(f.nodes, -1, axis=0)], axis=1) if f.closed
+                    and len(f.nodes) > 1 else np.stack([f.nodes[:-1], f.nodes[1:]], axis=1)
+                    if len(f.nodes) > 1 else np.stack([f.nodes, f.nodes], axis=1) for f in mine]
+        expected = np.concatenate(expected) if expected else np.zeros((0, 2, 3))
+        np.testing.assert_array_equal(surface.front_segments(), expected)
+        for f in mine:  # each front's polyline as a surface's own front gives it
+            own = CrackSurface(np.zeros((0, 3, 3)), f.nodes, f.closed).front_segments()
+            assert any(np.array_equal(own, expected[i:i + len(own)])
+                       for i in range(len(expected) - len(own) + 1))
+    assert len(surfaces[1].front_segments()) == 0 and len(surfaces[3].front_segments()) == 1
+    set_crack_fronts(surfaces, [])  # every front gone: no segments anywhere
+    assert all(s.front_segments().shape == (0, 2, 3) for s in surfaces)

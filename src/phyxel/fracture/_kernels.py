@@ -145,6 +145,35 @@ def grid_candidates(points, reach, centres, radius, max_radius, cells, cell, sta
 
 
 @njit
+def stress_bounds(stress, out):
+    """out[i]: the Frobenius norm of the Voigt stress row i (6,), an upper bound of its
+    largest principal value."""
+    for i in range(stress.shape[0]):
+        s = stress[i]
+        normal = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+        shear = s[3] * s[3] + s[4] * s[4] + s[5] * s[5]
+        out[i] = np.sqrt(normal + 2 * shear)
+
+
+@njit
+def front_centres(nodes, sizes, out):
+    """out[i]: the mean of the nodes of the front holding row i, the fronts' rows being
+    consecutive in ``nodes`` (k, 3), ``sizes`` rows each (summed in row order, as numpy's
+    ``mean(axis=0)`` does)."""
+    start = 0
+    for f in range(sizes.shape[0]):
+        stop = start + sizes[f]
+        total = np.zeros(3)
+        for i in range(start, stop):
+            for c in range(3):
+                total[c] += nodes[i, c]
+        for i in range(start, stop):
+            for c in range(3):
+                out[i, c] = total[c] / sizes[f]
+        start = stop
+
+
+@njit
 def smooth_rows(values, closed, passes):
     """``passes`` rounds of (¼, ½, ¼) averaging of the rows of values (k, c) in place, in
     polyline order (one-sided at the ends of an open one)."""

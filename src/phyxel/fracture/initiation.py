@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from phyxel.fracture import _kernels
 from phyxel.fracture.control import fracture_stress, threshold_at
 from phyxel.fracture.crack_index import CrackIndex
 from phyxel.fracture.front import CrackFront, principal_stress
@@ -57,7 +58,9 @@ class Site:
 
 def _bound(stress: np.ndarray) -> np.ndarray:
     """(m,) an upper bound of the largest principal stress: the Frobenius norm."""
-    return np.sqrt((stress[:, :3] ** 2).sum(1) + 2 * (stress[:, 3:] ** 2).sum(1))
+    out = np.empty(len(stress))
+    _kernels.stress_bounds(np.ascontiguousarray(stress, np.float64), out)
+    return out
 
 
 def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:

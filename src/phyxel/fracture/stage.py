@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from phyxel.fracture import _kernels
 from phyxel.fracture.control import (
     crack_history,
     crack_speed,
@@ -35,7 +36,7 @@ from phyxel.fracture.painted_guide import steer as steer_painted
 from phyxel.fracture.propagation import classify, propagate_all
 from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
-from phyxel.fracture.surface import CrackSet, CrackSurface
+from phyxel.fracture.surface import CrackSet, CrackSurface, set_crack_fronts
 from phyxel.fracture.surfel_cuts import near_nodes
 from phyxel.fracture.surfels import emit_surfels
 from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
@@ -200,8 +201,9 @@ def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     node nearest it (k,)."""
     points = np.concatenate([f.nodes for f in world.fronts])
     direction = np.concatenate([f.direction for f in world.fronts])
-    centre = np.concatenate([np.broadcast_to(f.nodes.mean(axis=0), f.nodes.shape)
-                             for f in world.fronts])
+    sizes = np.array([f.count for f in world.fronts], np.int64)
+    centre = np.empty_like(points)
+    _kernels.front_centres(points, sizes, centre)
     has = np.linalg.norm(direction, axis=1) > 0
     away = np.where(has[:, None], direction, points - centre)  # a new loop grows outwards
     length = np.linalg.norm(away, axis=1, keepdims=True)
@@ -282,11 +284,7 @@ def _join(world, keep: int, drop: int) -> None:
 
 
 def _set_fronts(world) -> None:
-    fronts: dict[int, list[CrackFront]] = {}
-    for f in world.fronts:
-        fronts.setdefault(f.crack, []).append(f)
-    for crack, surface in enumerate(world.crack_surfaces):
-        surface.set_fronts(fronts.get(crack, []))
+    set_crack_fronts(world.crack_surfaces, world.fronts)
 
 
 # --- initiation ---------------------------------------------------------------------------
@@ -391,8 +389,7 @@ def _adapt(world, work: _StepWork) -> None:
     swept = work.swept(world)
     # the nodes near a change (this step's triangles or the fronts' nodes) take no new
     # cracks; the pairs to test against the triangles have a node within reach of one
-    tested, near = near_nodes(world, [t.mean(axis=1) for t in work.triangles], swept,
-                              more=work.points)
+    tested, near = near_nodes(world, [swept.triangles.mean(axis=1)], swept, more=work.points)
     cut_neighborhood(world.neighborhood, nodes.rest_position, nodes.support_radius,
                      swept, tested, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)

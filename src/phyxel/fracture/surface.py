@@ -16,7 +16,7 @@ import numpy as np
 from phyxel.fracture import _kernels
 from phyxel.mls import _kernels as mls_kernels
 
-__all__ = ["CrackSurface", "CrackSet", "TriangleGroups", "planar_cut"]
+__all__ = ["CrackSurface", "CrackSet", "TriangleGroups", "planar_cut", "set_crack_fronts"]
 
 BLOCK = 8
 """Triangles per block of the block scan (``CrackSet.candidates`` with few triangles)."""
@@ -72,13 +72,6 @@ class CrackSurface:
     front_closed: bool = False
     segments: np.ndarray | None = None
     normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
-
-    def set_fronts(self, fronts) -> None:
-        """Use the segments of several fronts (objects with ``nodes`` and ``closed``) that
-        grow the same surface, after a split (§3.3)."""
-        parts = [CrackSurface(self.triangles, f.nodes, f.closed).front_segments()
-                 for f in fronts]
-        self.segments = np.concatenate(parts) if parts else np.zeros((0, 2, 3))
 
     def front_segments(self) -> np.ndarray:
         """(s, 2, 3) float64 the front's segments (a single node counts as a point segment)."""
@@ -272,6 +265,31 @@ class CrackSet:
             _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
             self._block_spheres = (centre, spread)
         return self._block_spheres
+
+
+def set_crack_fronts(surfaces: list[CrackSurface], fronts) -> None:
+    """Every surface's front segments from the fronts (objects with ``nodes``, ``closed``
+    and ``crack``): surface c takes the segments of the fronts of crack c, in their order
+    (several after a split, §3.3), each front's as ``front_segments`` gives them for its
+    polyline."""
+    sizes = np.array([len(f.nodes) for f in fronts], np.int64)
+    nodes = np.concatenate([f.nodes for f in fronts]) if fronts else np.zeros((0, 3))
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    size = np.repeat(sizes, sizes)
+    closed = np.repeat(np.array([bool(f.closed) for f in fronts], bool), sizes)
+    local = np.arange(len(nodes)) - start
+    last = local == size - 1
+    # a loop closes back to its first node; an open front has no segment from its last
+    # node, but a single node is a point segment
+    keep = closed | ~last | (size == 1)
+    end = np.where(last, np.where(closed, start, np.arange(len(nodes))), np.arange(len(nodes)) + 1)
+    crack = np.repeat(np.array([f.crack for f in fronts], np.int64), sizes)[keep]
+    order = np.argsort(crack, kind="stable")
+    rows = np.flatnonzero(keep)[order]
+    segments = np.stack([nodes[rows], nodes[end[rows]]], axis=1)
+    bounds = np.searchsorted(crack[order], np.arange(len(surfaces) + 1))
+    for c, surface in enumerate(surfaces):
+        surface.segments = segments[bounds[c]:bounds[c + 1]]
 
 
 def _hash_grid(centres: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
