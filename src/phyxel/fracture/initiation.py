@@ -83,7 +83,7 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
         # a node's own stress is noisy where the sampling is one-sided (edges, corners): it
         # starts a crack only if the stress averaged over the nodes it sees agrees (§3.2)
         smoothed, _ = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
-                                    nodes.support_radius, S, nodes.rest_position[rows])
+                                    nodes.support_radius, S, nodes.rest_position[rows], rows)
         lam, v = principal_stress(smoothed)
         over = lam > threshold[rows]
         add(nodes.rest_position[rows[over]], v[over], lam[over], rows[over],
@@ -288,7 +288,7 @@ def _random_points(world, rng: np.random.Generator, count: int) -> np.ndarray:
     nodes, surfels = world.nodes, world.surfels
     breakable = np.isfinite(nodes.threshold)
     body_ok = np.zeros(len(world.model.bodies), bool)
-    body_ok[np.unique(nodes.body[breakable])] = True
+    body_ok[nodes.body[breakable]] = True
     boundary = np.flatnonzero((surfels.kind[: world.boundary_surfels] == 0)
                               & body_ok[surfels.body[: world.boundary_surfels]])
     interior = np.flatnonzero(breakable)

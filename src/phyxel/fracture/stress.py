@@ -17,11 +17,14 @@ __all__ = ["sample_stress"]
 
 
 def sample_stress(tree, nbr, rest_position: np.ndarray, support_radius: np.ndarray,
-                  stress: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  stress: np.ndarray, points: np.ndarray,
+                  nearest: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(m, 6) stress [Pa] at rest points: the mean over the nodes whose support covers them
     and that they see, weighted by ω(|p − X_j|/h_j), and the (m,) nearest node (−1 where
     no node covers the point). tree : cKDTree over ``rest_position``; nbr : the node
-    neighbourhood (its transparency weights say who sees whom).
+    neighbourhood (its transparency weights say who sees whom); ``nearest`` : the node
+    nearest each point where the caller knows it (the points are nodes), else found in the
+    tree.
 
     A point sees its nearest node (its anchor) and the nodes the anchor still couples to,
     so the candidates are the anchor's row of the neighbourhood: one kernel, no search."""
@@ -31,7 +34,8 @@ def sample_stress(tree, nbr, rest_position: np.ndarray, support_radius: np.ndarr
     anchor = np.full(m, -1, np.int64)
     if m == 0 or len(rest_position) == 0:
         return out, anchor
-    _, nearest = tree.query(points)
+    if nearest is None:
+        _, nearest = tree.query(points)
     nearest = np.asarray(nearest, np.int64)
     _kernels.sample_stress(points, nearest, nbr.offsets, nbr.indices, nbr.transparency_weight,
                            rest_position, support_radius, np.ascontiguousarray(stress, float),
