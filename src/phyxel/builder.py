@@ -84,6 +84,8 @@ class World:
     pending_cuts: PendingCuts = field(default_factory=PendingCuts)
     contact_grid: object = None
     painted_exclusion: object = None
+    nearest: dict = field(default_factory=dict)
+    """``fracture.nearest.NearestNodes`` of the fracture stage's repeated queries, by name."""
 
     def __post_init__(self):
         if self.pair_cuts is None:
