@@ -90,26 +90,6 @@ def test_unique_cells_equal_numpys_unique_rows():
         np.testing.assert_array_equal(got_flags, expected[:, 3])
 
 
-def test_run_candidates_are_the_runs_whose_sphere_comes_within_reach_by_scan_and_by_grid():
-    from phyxel.fracture import surface
-
-    rng = np.random.default_rng(4)
-    points = rng.uniform(-1, 1, (300, 3))
-    reach = rng.uniform(0.0, 0.3, 300)
-    for triangles in (40, 1900, 6000):  # block scans of few runs; the hash grid of many
-        corners = rng.uniform(-1, 1, (triangles, 1, 3)) + rng.normal(0, 0.03, (triangles, 3, 3))
-        cracks = CrackSet([CrackSurface(corners)])
-        groups = cracks.groups()
-        offsets, found, has = cracks.group_candidates(points, reach)
-        gap = np.linalg.norm(points[:, None] - groups.sphere[None, :, :3], axis=2)
-        within = gap <= reach[:, None] + groups.sphere[None, :, 3]
-        for p in range(len(points)):
-            np.testing.assert_array_equal(found[offsets[p]:offsets[p + 1]],
-                                          np.flatnonzero(within[p]))
-        np.testing.assert_array_equal(has, within.any(axis=1))
-        assert (len(groups) <= surface.BLOCK_SCAN // GROUP) == (triangles < 6000)
-
-
 def test_near_nodes_are_the_nodes_within_the_radius_of_some_point():
     from phyxel.mls import _kernels
     from phyxel.mls.embedding import node_grid

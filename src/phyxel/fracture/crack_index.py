@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel.fracture import _kernels
-from phyxel.fracture.surface import BLOCK_SCAN, CrackSet, CrackSurface
+from phyxel.fracture.sphere_index import BLOCK_SCAN
+from phyxel.fracture.surface import CrackSet, CrackSurface
 
 __all__ = ["CrackIndex"]
 

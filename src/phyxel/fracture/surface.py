@@ -14,24 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture import _kernels
+from phyxel.fracture.sphere_index import SphereIndex
 from phyxel.mls import _kernels as mls_kernels
 
 __all__ = ["CrackSurface", "CrackSet", "TriangleGroups", "planar_cut", "set_crack_fronts"]
 
-BLOCK = 8
-"""Triangles per block of the block scan (``CrackSet.candidates`` with few triangles)."""
-BLOCK_SCAN = 2048
-"""Up to this many triangles, candidates come from a scan over blocks of consecutive
-triangles (a step's swept triangles: a few hundred) instead of the hash grid."""
-LARGE_SHARE = 0.02
-"""Share of the triangles, the ones with the largest bounding spheres, that get a hash grid
-of their own: a grid query scans the cells within its reach plus the largest radius among
-the triangles it holds, and a few large ones (a new crack's first fan, the patches of a
-resampled front) would widen every query."""
-LONG_TAIL = 1.5
-"""The largest triangles get their own grid only when the largest radius exceeds this many
-times the radius below which 1 − LARGE_SHARE of them lie (a second query and a merge cost
-more than a slightly wider one)."""
 GROUP = 16
 """Triangles per run of ``CrackSet.groups``: neighbouring triangles of one crack (a patch,
 nearly flat and compact), few enough that a segment misses most runs' slabs and spheres,
@@ -91,7 +78,7 @@ class CrackSet:
     """Crack surfaces flattened for the kernels, with a search tree over their triangles:
     triangles (t, 3, 3), crack (t,) int32 owner, front_segments (s, 2, 3) with front_offsets
     (c+1,) per crack, the triangles' bounding spheres (centres, radii) and reach = the
-    largest radius [m]; candidate searches go through a spatial hash of the centres.
+    largest radius [m]; candidate searches go through ``sphere_index``.
 
     ``triangles``/``triangle_crack`` restrict the triangles to a subset (say, the ones swept
     this step) while the fronts of every crack still count for d_s."""
@@ -114,78 +101,19 @@ class CrackSet:
         if t:
             _kernels.triangle_spheres(self.triangles, self.centres, self.radii)
         self.reach = float(self.radii.max(initial=0.0))
-        self._grids: dict[tuple[int, float], tuple] = {}
-        self._block_spheres: tuple[np.ndarray, np.ndarray] | None = None
-        self._classes: tuple | None = None
+        self._spheres = SphereIndex(self.centres, self.radii)
         self._segment_grids: dict[float, tuple] = {}
         self._groups: TriangleGroups | None = None
-        self._group_grids: dict[float, tuple] = {}
-        self._group_blocks: tuple[np.ndarray, np.ndarray] | None = None
+        self._group_spheres: SphereIndex | None = None
 
     def __len__(self) -> int:
         return len(self.triangles)
 
-    def _sizes(self) -> tuple:
-        """The triangles in two classes by bounding-sphere radius (LARGE_SHARE), each as
-        (indices (increasing), centres, radii, largest radius)."""
-        if self._classes is None:
-            cut = float(np.quantile(self.radii, 1.0 - LARGE_SHARE))
-            if self.reach <= LONG_TAIL * cut:  # no long tail: one grid costs less
-                cut = self.reach
-            classes = []
-            for members in (np.flatnonzero(self.radii <= cut), np.flatnonzero(self.radii > cut)):
-                radii = np.ascontiguousarray(self.radii[members])
-                classes.append((members, np.ascontiguousarray(self.centres[members]), radii,
-                                float(radii.max(initial=0.0))))
-            self._classes = tuple(classes)
-        return self._classes
-
-    def _grid(self, size_class: int, span: float):
-        """The hash grid of one size class's centres (``_sizes``) with a cell of at least
-        ``span`` (a power of two in metres, so queries of similar reach share one grid)."""
-        cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
-        if (size_class, cell) not in self._grids:
-            self._grids[size_class, cell] = (cell, *_hash_grid(self._sizes()[size_class][1],
-                                                               cell))
-        return self._grids[size_class, cell]
-
     def candidates(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CSR (offsets, indices) of the triangles that may meet a segment of length ≤ radius
         (scalar or per point) starting at each point (their bounding spheres come within the
-        radius), in increasing order, and the (m,) bool mask of points with any candidate."""
-        points = np.ascontiguousarray(points, float).reshape(-1, 3)
-        m = len(points)
-        if len(self.triangles) == 0 or m == 0:
-            return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
-        reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
-        if len(self.triangles) <= BLOCK_SCAN:  # few triangles (one step's): scan blocks
-            centre, spread = self._blocks()
-
-            def query(fill, offsets, out):
-                _kernels.block_candidates(points, reach, self.centres, self.radii, BLOCK,
-                                          centre, spread, fill, offsets, out)
-            return _two_pass(m, query)
-        found = []
-        for size_class, (members, centres, radii, largest) in enumerate(self._sizes()):
-            if len(members) == 0:
-                continue
-            # cells of half the search span or more: a query scans 3–5 cells a side
-            cell, cells, start, order = self._grid(size_class,
-                                                   0.5 * (float(reach.max()) + largest))
-
-            def query(fill, offsets, out, centres=centres, radii=radii, largest=largest,
-                      cell=cell, cells=cells, start=start, order=order):
-                _kernels.grid_candidates(points, reach, centres, radii, largest, cells, cell,
-                                         start, order, fill, offsets, out)
-            found.append(_two_pass(m, query))
-        (small, _, _, _), (large, _, _, _) = self._sizes()
-        if len(large) == 0:
-            return found[0]
-        offsets = np.zeros(m + 1, np.int64)
-        out = np.zeros(len(found[0][1]) + len(found[1][1]), np.int64)
-        _kernels.merge_mapped(found[0][0], found[0][1], small, found[1][0], found[1][1], large,
-                              offsets, out)
-        return offsets, out, np.diff(offsets) > 0
+        radius), in increasing order, and the (m,) bool mask of points with any."""
+        return self._spheres.candidates(points, radius)
 
     def groups(self) -> TriangleGroups:
         """The triangles of each crack in Z-order of their centres (so that runs are compact
@@ -212,36 +140,10 @@ class CrackSet:
         """CSR (offsets, indices) of the runs of ``groups`` whose bounding sphere comes within
         the radius (scalar or per point) of each point, in increasing order (so their
         triangles are too), and the (m,) bool mask of points with any."""
-        points = np.ascontiguousarray(points, float).reshape(-1, 3)
-        m = len(points)
-        groups = self.groups()
-        if len(groups) == 0 or m == 0:
-            return np.zeros(m + 1, np.int64), np.zeros(0, np.int64), np.zeros(m, bool)
-        reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, float), (m,)))
-        centres = np.ascontiguousarray(groups.sphere[:, :3])
-        radii = np.ascontiguousarray(groups.sphere[:, 3])
-        if len(groups) <= BLOCK_SCAN // GROUP:  # few runs (one step's): scan blocks of them
-            if self._group_blocks is None:
-                count = -(-len(groups) // BLOCK)
-                self._group_blocks = (np.zeros((count, 3)), np.zeros(count))
-                _kernels.block_spheres(centres, radii, BLOCK, *self._group_blocks)
-            centre, spread = self._group_blocks
-
-            def scan(fill, offsets, out):
-                _kernels.block_candidates(points, reach, centres, radii, BLOCK, centre, spread,
-                                          fill, offsets, out)
-            return _two_pass(m, scan)
-        # cells of half the search span or more: a query scans 3–5 cells a side
-        span = 0.5 * (float(reach.max()) + float(radii.max()))
-        cell = float(2.0 ** np.ceil(np.log2(max(span, 1e-12))))
-        if cell not in self._group_grids:
-            self._group_grids[cell] = _hash_grid(centres, cell)
-        cells, start, order = self._group_grids[cell]
-
-        def query(fill, offsets, out):
-            _kernels.grid_candidates(points, reach, centres, radii, float(radii.max()), cells,
-                                     cell, start, order, fill, offsets, out)
-        return _two_pass(m, query)
+        if self._group_spheres is None:
+            sphere = self.groups().sphere
+            self._group_spheres = SphereIndex(sphere[:, :3], sphere[:, 3])
+        return self._group_spheres.candidates(points, radius)
 
     def segment_grid(self, cell: float) -> tuple:
         """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
@@ -256,15 +158,6 @@ class CrackSet:
             start, items = mls_kernels.segment_grid(self.front_segments, lo, size, dims)
             grids[cell] = (lo, size, dims, start, items)
         return grids[cell]
-
-    def _blocks(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounding spheres of the blocks of BLOCK consecutive triangles."""
-        if self._block_spheres is None:
-            count = -(-len(self.triangles) // BLOCK)
-            centre, spread = np.zeros((count, 3)), np.zeros(count)
-            _kernels.block_spheres(self.centres, self.radii, BLOCK, centre, spread)
-            self._block_spheres = (centre, spread)
-        return self._block_spheres
 
 
 def set_crack_fronts(surfaces: list[CrackSurface], fronts) -> None:
@@ -290,28 +183,6 @@ def set_crack_fronts(surfaces: list[CrackSurface], fronts) -> None:
     bounds = np.searchsorted(crack[order], np.arange(len(surfaces) + 1))
     for c, surface in enumerate(surfaces):
         surface.segments = segments[bounds[c]:bounds[c + 1]]
-
-
-def _hash_grid(centres: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(cells, start, order) of ``_kernels.hash_grid`` over sphere centres (t, 3)."""
-    t = len(centres)
-    size = 1 << max(4, int(np.ceil(np.log2(2 * t))))
-    cells, start, order = np.zeros((t, 3), np.int64), np.zeros(size + 1, np.int64), \
-        np.zeros(t, np.int64)
-    _kernels.hash_grid(centres, cell, size, cells, start, order)
-    return cells, start, order
-
-
-def _two_pass(m: int, query) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The CSR of a counting-then-filling candidate kernel, ``query(fill, offsets, out)``
-    over m points: (offsets, indices, the mask of points with any)."""
-    offsets = np.zeros(m + 1, np.int64)
-    query(False, offsets, np.zeros(0, np.int64))
-    counts = offsets[1:].copy()
-    np.cumsum(counts, out=offsets[1:])
-    out = np.zeros(int(offsets[-1]), np.int64)
-    query(True, offsets, out)
-    return offsets, out, counts > 0
 
 
 def _spread_bits(v: np.ndarray) -> np.ndarray:
