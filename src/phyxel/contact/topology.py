@@ -18,12 +18,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
 from phyxel.contact.surfel_grid import surfel_planes
 from phyxel.fracture.stage import all_cracks
 from phyxel.integrate._kernels import RIGID
+from phyxel.mls import _kernels as mls_kernels
+from phyxel.mls.embedding import node_grid
 
 __all__ = ["Topology", "component_labels", "current_topology", "force_topology",
            "fragment_labels"]
@@ -261,23 +262,31 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
     dirty[nbr.indices[fresh]] = True
     new_surfels = world.surfels.rest_position[top.key[2]:]
     if len(new_surfels):
-        reach = SURFEL_SEARCH * float(nodes.spacing.max())
-        dirty[cKDTree(new_surfels).sparse_distance_matrix(
-            world.rest_tree, reach, output_type="ndarray")["j"]] = True
+        _mark_near(nodes.rest_position, new_surfels, SURFEL_SEARCH * float(nodes.spacing.max()),
+                   dirty)
     # a crack that grows past a node whose pairs it (or another crack) had cut already
     # gives the node a nearer crack plane with no new cut and maybe no surfel in reach
     new_triangles = _new_triangles(world, top.triangles)
     if len(new_triangles):
         centres = new_triangles.mean(axis=1)
         radius = np.linalg.norm(new_triangles - centres[:, None], axis=2).max()
-        dirty[cKDTree(centres).sparse_distance_matrix(
-            world.rest_tree, float(nodes.spacing.max()) + float(radius),
-            output_type="ndarray")["j"]] = True
+        _mark_near(nodes.rest_position, centres, float(nodes.spacing.max()) + float(radius),
+                   dirty)
     rows = np.flatnonzero(dirty)
     if len(rows) == 0:
         return False
     _surface_planes(world, rows, depth, normal)
     return True
+
+
+def _mark_near(rest_position: np.ndarray, points: np.ndarray, reach: float,
+               out: np.ndarray) -> None:
+    """Set ``out`` (n,) at the nodes within ``reach`` [m] of any of ``points`` (m, 3)."""
+    X = np.ascontiguousarray(rest_position, np.float64)
+    near = np.zeros(len(X), bool)
+    mls_kernels.mark_near_nodes(np.ascontiguousarray(points, np.float64),
+                                np.zeros(len(points), np.int64), X, reach,
+                                *node_grid(X, reach), near, out)
 
 
 def _triangle_counts(world) -> list[int]:
