@@ -421,7 +421,8 @@ CHUNKS = 64
 
 
 @njit_parallel
-def transparency_weights(offsets, indices, rows, P, X, h_pair, candidate_offsets, candidates,
+def transparency_weights(offsets, indices, rows, P, X, h_pair, h_of_neighbour, candidate_offsets,
+                         candidates,
                          group_start, plane, bounds, slab, box, sphere, triangles,
                          triangle_crack, front_segments, front_offsets, kappa, weight_inout,
                          cut_crack, cut_point, out_lowered, grid_lo, grid_cell, grid_dims,
@@ -429,10 +430,11 @@ def transparency_weights(offsets, indices, rows, P, X, h_pair, candidate_offsets
     """Transparency weights for the pairs (p, j) of the sources p = rows[q] of a CSR, P[q]
     the point of source rows[q] (Organ et al. 1996; Pauly et al. 2005, §2.1): if the segment
     P_p→X_j crosses a crack surface at x_s, at
-    distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k];
+    distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k]
+    (or, with ``h_of_neighbour``, h = h_pair[j]: the support radius of the pair's node);
     the most opaque crossing counts, and weights only ever decrease (cuts never heal); a
     crack with no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings
-    P = surfels and h_pair = h_j.
+    P = surfels and h_pair = h_j (per node, with h_of_neighbour, so no pair-sized copy).
 
     The triangles come in runs (``CrackSet.groups``: group_start, per-triangle plane and
     bounds, per-run slab, box and sphere); ``candidates`` (CSR per source, increasing) lists
@@ -479,7 +481,7 @@ def transparency_weights(offsets, indices, rows, P, X, h_pair, candidate_offsets
                 for c in range(3):
                     ends[c, a] = X[j, c]
                     ends[3 + c, a] = X[j, c] - P[q, c]
-                pads[a] = 1e-6 * h_pair[k]
+                pads[a] = 1e-6 * (h_pair[indices[k]] if h_of_neighbour else h_pair[k])
                 length2[a] = ends[3, a] * ends[3, a] + ends[4, a] * ends[4, a] \
                     + ends[5, a] * ends[5, a]
             for b in range(runs):
@@ -493,7 +495,8 @@ def transparency_weights(offsets, indices, rows, P, X, h_pair, candidate_offsets
                 k = base + a
                 before = weight_inout[k]
                 if before > 0.0:
-                    _pair_weight(q, k, indices[k], P, X, h_pair, first, runs, candidates,
+                    h = h_pair[indices[k]] if h_of_neighbour else h_pair[k]
+                    _pair_weight(q, k, indices[k], P, X, h, first, runs, candidates,
                                  passed, sides, a, group_start, plane, bounds, triangles,
                                  triangle_crack, front_segments, front_offsets, kappa,
                                  weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell,
@@ -551,15 +554,16 @@ def _run_rejects(p, count, g, slab, box, sphere, ends, pads, length2, out_passed
 
 
 @njit
-def _pair_weight(p, k, j, P, X, h_pair, first, runs, candidates, passed, sides, a,
+def _pair_weight(p, k, j, P, X, h, first, runs, candidates, passed, sides, a,
                  group_start, plane, bounds, triangles, triangle_crack, front_segments,
                  front_offsets,
                  kappa, weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell, grid_dims,
                  grid_start, grid_items):
-    """``transparency_weights`` for pair k = (P[p], X[j]), the a-th of its source, over the runs
-    ``passed`` left to it (``sides``: the source's side of their triangles' planes)."""
+    """``transparency_weights`` for pair k = (P[p], X[j]) of support radius h, the a-th of its
+    source, over the runs ``passed`` left to it (``sides``: the source's side of their
+    triangles' planes)."""
     best = weight_inout[k]
-    r = _distance(X[j], P[p]) / h_pair[k]
+    r = _distance(X[j], P[p]) / h
     lo0, hi0 = min(P[p, 0], X[j, 0]), max(P[p, 0], X[j, 0])
     lo1, hi1 = min(P[p, 1], X[j, 1]), max(P[p, 1], X[j, 1])
     lo2, hi2 = min(P[p, 2], X[j, 2]), max(P[p, 2], X[j, 2])
@@ -580,11 +584,11 @@ def _pair_weight(p, k, j, P, X, h_pair, first, runs, candidates, passed, sides, 
                 continue
             crack = triangle_crack[t]
             d_s = front_distance(hit, front_offsets[crack], front_offsets[crack + 1],
-                                 _cut_reach(r, kappa * h_pair[k]), front_segments,
+                                 _cut_reach(r, kappa * h), front_segments,
                                  grid_lo, grid_cell, grid_dims, grid_start, grid_items)
             value = 0.0
             if d_s < np.inf:
-                value = weight(r + (2.0 * d_s / (kappa * h_pair[k])) ** 2)
+                value = weight(r + (2.0 * d_s / (kappa * h)) ** 2)
             if value < best:
                 best = value
                 cut_crack[k] = crack if value > 0.0 else -1

@@ -70,11 +70,12 @@ def _front_grid(cracks: CrackSet, h: np.ndarray) -> tuple:
 
 
 def _segment_tests(offsets, indices, rows, P, X, h_pair, cracks: CrackSet, reach, weights,
-                   cut_crack, cut_point, largest_h=None) -> np.ndarray:
+                   cut_crack, cut_point, h_of_neighbour: bool = False) -> np.ndarray:
     """``_kernels.transparency_weights`` for the sources ``rows`` of a CSR (P (len(rows), 3)
     their points, ``reach`` (len(rows),) how far their segments go) against the runs of
     triangles of ``cracks``; returns the (len(rows),) bool mask of the rows whose weights
-    fell. ``largest_h`` sizes the front grid (default: the largest of ``h_pair``)."""
+    fell. ``h_pair``: the support radius per pair, or with ``h_of_neighbour`` per node
+    (a pair's is its node's)."""
     rows = np.ascontiguousarray(rows, np.int64)
     P = np.ascontiguousarray(P, float).reshape(-1, 3)
     lowered = np.zeros(len(rows), bool)
@@ -82,12 +83,13 @@ def _segment_tests(offsets, indices, rows, P, X, h_pair, cracks: CrackSet, reach
         return lowered
     cand_offsets, cand, _ = cracks.group_candidates(P, reach)
     groups = cracks.groups()
-    _kernels.transparency_weights(offsets, indices, rows, P, X, h_pair, cand_offsets, cand,
+    _kernels.transparency_weights(offsets, indices, rows, P, X, h_pair, h_of_neighbour,
+                                  cand_offsets, cand,
                                   groups.start, groups.plane, groups.bounds, groups.slab,
                                   groups.box, groups.sphere, groups.triangles, groups.crack,
                                   cracks.front_segments, cracks.front_offsets, KAPPA, weights,
                                   cut_crack, cut_point, lowered,
-                                  *_front_grid(cracks, h_pair if largest_h is None else largest_h))
+                                  *_front_grid(cracks, h_pair))
     return lowered
 
 
@@ -203,8 +205,8 @@ def cut_embedding(embedding: Embedding, points, rest_position: np.ndarray,
             cuts = PairCuts.empty(len(indices))
         # the kernel writes a pair's crack and crossing only where it lowers the weight
         lowered = _segment_tests(offsets, indices, rows, probe, rest_position,
-                                 support_radius[indices], cracks, reach, raw, cuts.crack,
-                                 cuts.point, support_radius)
+                                 support_radius, cracks, reach, raw, cuts.crack, cuts.point,
+                                 h_of_neighbour=True)
         touched.append(rows[lowered])
     touched = np.unique(np.concatenate(touched))
     normalise(embedding, touched)
