@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from phyxel.fracture import surface as surface_module
+from phyxel.fracture import sphere_index
 from phyxel.fracture.front import CrackFront
 from phyxel.fracture.propagation import propagate, propagate_all
 from phyxel.fracture.stress import sample_stress
@@ -173,14 +173,14 @@ def test_block_scan_and_hash_grid_find_the_same_candidates(monkeypatch, fan):
         big = rng.uniform(-0.4, 0.4, (2, 1, 3)) + rng.normal(size=(2, 3, 3)) * 0.15
         surfaces.append(CrackSurface(big))
     cracks = CrackSet(surfaces)
-    assert len(cracks) <= surface_module.BLOCK_SCAN
+    assert len(cracks) <= sphere_index.BLOCK_SCAN
     points = rng.uniform(-0.5, 0.5, (400, 3))
     reach = rng.uniform(0.01, 0.2, len(points))
     offsets, cand, has = cracks.candidates(points, reach)  # few triangles: the block scan
-    monkeypatch.setattr(surface_module, "BLOCK_SCAN", 0)
+    monkeypatch.setattr(sphere_index, "BLOCK_SCAN", 0)
     grid = CrackSet(surfaces)  # the same triangles through the hash grid(s)
     grid_offsets, grid_cand, grid_has = grid.candidates(points, reach)
-    assert (len(grid._sizes()[1][0]) > 0) == fan  # the large ones apart only with a fan
+    assert (len(grid._spheres._sizes()[1][0]) > 0) == fan  # the large apart only with a fan
     np.testing.assert_array_equal(offsets, grid_offsets)
     np.testing.assert_array_equal(cand, grid_cand)
     np.testing.assert_array_equal(has, grid_has)
