@@ -15,8 +15,9 @@ def _brute(points, reach, centres, radii):
     return gap <= reach[:, None] + radii[None]
 
 
-@pytest.mark.parametrize("count, tail", [(300, False), (5000, False), (5000, True)])
-def test_candidates_are_the_spheres_within_reach(count, tail):
+@pytest.mark.parametrize("count, tail, split", [(300, False, True), (5000, False, True),
+                                               (5000, True, True), (5000, True, False)])
+def test_candidates_are_the_spheres_within_reach(count, tail, split):
     rng = np.random.default_rng(count + tail)
     centres = rng.uniform(-1, 1, (count, 3))
     radii = rng.uniform(0.0, 0.03, count)
@@ -24,7 +25,7 @@ def test_candidates_are_the_spheres_within_reach(count, tail):
         radii[rng.choice(count, 40, replace=False)] = rng.uniform(0.2, 0.4, 40)
     points = rng.uniform(-1.1, 1.1, (400, 3))
     reach = rng.uniform(0.0, 0.2, 400)
-    index = SphereIndex(centres, radii)
+    index = SphereIndex(centres, radii, split_tail=split)
     offsets, found, has = index.candidates(points, reach)
     within = _brute(points, reach, centres, radii)
     for p in range(len(points)):
@@ -32,7 +33,7 @@ def test_candidates_are_the_spheres_within_reach(count, tail):
     np.testing.assert_array_equal(has, within.any(axis=1))
     if count > sphere_index.BLOCK_SCAN:  # the path taken
         _, large, _, _ = index._sizes()[1]
-        assert (len(large) > 0) == tail
+        assert (len(large) > 0) == (tail and split)
     scalar = index.candidates(points, 0.05)  # one reach for all
     within = _brute(points, np.full(400, 0.05), centres, radii)
     assert len(scalar[1]) == within.sum()

@@ -39,12 +39,17 @@ def empty_csr(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 class SphereIndex:
     """Spheres (centres (t, 3), radii (t,)) [m], with their search structures built on
-    first use and kept."""
+    first use and kept. ``split_tail``: whether a long tail of large radii gets a grid of its
+    own. It pays for the crack triangles, with few candidates per query; the runs of
+    triangles are queried by every surfel near a crack with tens of candidates each, and
+    merging two such lists cost more than the wider query saves (the Fig. 1 burst's re-cut:
+    2.0–2.6 s against 1.3 s for 266k surfels and 2.5k runs)."""
 
-    def __init__(self, centres: np.ndarray, radii: np.ndarray):
+    def __init__(self, centres: np.ndarray, radii: np.ndarray, split_tail: bool = True):
         self.centres = np.ascontiguousarray(centres, np.float64).reshape(-1, 3)
         self.radii = np.ascontiguousarray(radii, np.float64).reshape(-1)
         self.largest = float(self.radii.max(initial=0.0))
+        self.split_tail = split_tail
         self._blocks: tuple[np.ndarray, np.ndarray] | None = None
         self._classes: tuple | None = None
         self._grids: dict[tuple[int, float], tuple] = {}
@@ -104,7 +109,7 @@ class SphereIndex:
         (indices (increasing), centres, radii, largest radius)."""
         if self._classes is None:
             cut = float(np.quantile(self.radii, 1.0 - LARGE_SHARE))
-            if self.largest <= LONG_TAIL * cut:  # no long tail: one grid costs less
+            if not self.split_tail or self.largest <= LONG_TAIL * cut:  # one grid costs less
                 cut = self.largest
             classes = []
             for members in (np.flatnonzero(self.radii <= cut), np.flatnonzero(self.radii > cut)):

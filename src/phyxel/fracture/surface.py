@@ -142,7 +142,7 @@ class CrackSet:
         triangles are too), and the (m,) bool mask of points with any."""
         if self._group_spheres is None:
             sphere = self.groups().sphere
-            self._group_spheres = SphereIndex(sphere[:, :3], sphere[:, 3])
+            self._group_spheres = SphereIndex(sphere[:, :3], sphere[:, 3], split_tail=False)
         return self._group_spheres.candidates(points, radius)
 
     def segment_grid(self, cell: float) -> tuple:
