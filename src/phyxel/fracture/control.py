@@ -20,7 +20,7 @@ import numpy as np
 
 from phyxel.fracture.painted import PaintedSamples
 from phyxel.fracture.prescoring import scored_stress
-from phyxel.mechanics.ductile import drawn_past_limit, exhausted_threshold
+from phyxel.mechanics.ductile import exhausted_threshold, tears_at_tip
 
 __all__ = ["FractureControl", "CrackSettings", "threshold_at", "node_thresholds",
            "fracture_stress", "crack_history", "crack_speed", "front_thresholds", "register_crack"]
@@ -108,9 +108,9 @@ def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
     nodes = world.nodes
     points = np.concatenate([f.nodes for f in fronts])
     out = threshold_at(world.model, points, nodes.body[nearest], nodes.material[nearest])
-    # hook for ductile tearing (mechanics/ductile.py): material drawn past its ductile
-    # strain has no strength left, for the fronts as for initiation
-    drawn = drawn_past_limit(world, nearest)
+    # hook for ductile tearing (mechanics/ductile.py): a front tears through ductile
+    # material at its yield stress (the strain at its tip is past any limit once it flows)
+    drawn = tears_at_tip(world, nearest)
     out[drawn] = np.minimum(out[drawn], exhausted_threshold(world.model.material_params,
                                                             nodes.material[nearest[drawn]]))
     start = 0

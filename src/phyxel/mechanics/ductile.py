@@ -24,7 +24,7 @@ from phyxel.mechanics import _kernels as mech
 
 __all__ = ["exhausted_threshold", "hencky_norm", "accumulated_drawn_strain",
            "local_drawn_strain", "nonlocal_drawn_strain",
-           "drawn_past_limit", "ductile_stage"]
+           "drawn_past_limit", "tears_at_tip", "ductile_stage"]
 
 
 def exhausted_threshold(params: np.ndarray, material: np.ndarray) -> np.ndarray:
@@ -132,6 +132,28 @@ def drawn_past_limit(world, rows: np.ndarray) -> np.ndarray:
         drawn = nonlocal_drawn_strain(world)[rows[finite]]
         out[finite] = drawn > bound[finite]
     return out
+
+
+def tears_at_tip(world, rows: np.ndarray) -> np.ndarray:
+    """(len(rows),) bool: a crack front next to the nodes ``rows`` tears through them at
+    their yield stress (``exhausted_threshold``): those of a material with a finite
+    ``ductile_strain``.
+
+    The drawn strain that starts a tear (``drawn_past_limit``) is a support mean; at the tip
+    of a crack in material that flows, the strain is singular (the centred fan of a
+    perfectly plastic crack tip, strain ~ 1/r; the HRR field with hardening), so the
+    material just ahead of a front is drawn past any finite limit as soon as it yields,
+    however far the support mean is from it. The node spacing cannot resolve that zone,
+    so a front reads it from the stress: it moves where the stress ahead of it reaches the
+    yield stress (the material there flows) and arrests where it falls below (the torn ends
+    relax). Measured in ``scenes/bubble_gum.toml`` without this rule: the front's stress
+    was 7–13 kPa (yield 2 kPa), but 80% of its nodes read the material's 100 kPa, their
+    support means 0.9–1.1 < 1.2, and the front crept for six frames without parting the gum."""
+    rows = np.asarray(rows, np.int64)
+    limit = world.model.ductile_strain
+    if limit is None or len(rows) == 0:
+        return np.zeros(len(rows), bool)
+    return np.isfinite(limit[world.nodes.material[rows]])
 
 
 def ductile_stage(world, cracked: set[int] = frozenset()) -> None:
