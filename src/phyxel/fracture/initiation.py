@@ -60,6 +60,29 @@ def _bound(stress: np.ndarray) -> np.ndarray:
     return np.sqrt((stress[:, :3] ** 2).sum(1) + 2 * (stress[:, 3:] ** 2).sum(1))
 
 
+OFF_NODE = 0.1
+"""A crack started at a node lies this many node spacings from it, along its normal."""
+
+
+def _off_node(world, rows: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """(k, 3) where the cracks started at nodes ``rows`` lie: OFF_NODE node spacings from
+    the node along the crack's normal, towards the side of its visible neighbours' centroid.
+    A crack plane through the node itself cuts every one of its pairs (each segment starts
+    on the crack): the node is left with no neighbour, a one-node fragment (measured in
+    ``scenes/bubble_gum.toml``: the site's node, 28 visible pairs, was the chip that fell
+    from the tear). Off it, the node keeps the pairs on its own side; a tenth of a spacing
+    keeps the crack where the stress (or a weak plane of a texture) put it."""
+    nodes, nbr = world.nodes, world.neighborhood
+    X = nodes.rest_position
+    side = np.empty(len(rows))
+    for k, i in enumerate(rows):
+        a, b = nbr.offsets[i], nbr.offsets[i + 1]
+        w = nbr.transparency_weight[a:b]
+        side[k] = np.sum(w * ((X[nbr.indices[a:b]] - X[i]) @ normal[k]))
+    sign = np.where(side < 0.0, -1.0, 1.0)
+    return X[rows] + (OFF_NODE * sign * nodes.spacing[rows])[:, None] * normal
+
+
 def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
     """Where new cracks start this step (strongest first, at most MAX_NEW_PER_STEP): nodes
     and random samples where λ₁ exceeds the (textured) threshold, and points of painted
@@ -83,7 +106,7 @@ def find_sites(world, rng: np.random.Generator, samples: int) -> list[Site]:
                                     nodes.support_radius, S, nodes.rest_position[rows])
         lam, v = principal_stress(smoothed)
         over = lam > threshold[rows]
-        add(nodes.rest_position[rows[over]], v[over], lam[over], rows[over],
+        add(_off_node(world, rows[over], v[over]), v[over], lam[over], rows[over],
             threshold[rows[over]], np.full(int(over.sum()), -1))
     # a sample's stress is a weighted mean of node stresses, and λ_max is convex: samples
     # can only exceed a threshold somewhere if some node's stress bound does
