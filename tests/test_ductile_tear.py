@@ -22,12 +22,12 @@ density = 1000.0
 young = 1.0e5
 poisson = 0.4
 damping = 0.0002
-plastic_yield = 0.02
-plastic_creep = 30.0
+plastic_yield = {yield_}
+plastic_creep = {creep}
 plastic_max = 10.0
 rereference_strain = 0.15
 fracture_threshold = 1.0e5
-ductile_strain = 1.2
+ductile_strain = {ductile}
 crack_speed = 2.0e-4
 [[bodies]]
 name = "gum"
@@ -62,9 +62,26 @@ def _section_radii(position: np.ndarray, mass: np.ndarray, edges: np.ndarray) ->
     return out
 
 
+MATERIALS = {
+    # scenes/bubble_gum.toml: it necks in its middle and tears in the neck
+    "gum": {"yield_": 0.05, "creep": 100.0, "ductile": 2.0},
+    # a more viscous gum: the whole middle is drawn down alike (a diffuse neck). Without
+    # the front rule of mechanics.ductile.tears_at_tip its crack crept on and never parted it
+    "viscous": {"yield_": 0.02, "creep": 30.0, "ductile": 1.2},
+}
+
+
+def _bar(material: str) -> Simulation:
+    text = BAR
+    for key, value in MATERIALS[material].items():
+        text = text.replace("{" + key + "}", str(value))
+    return Simulation(Scene.from_toml(text, base_dir="."))
+
+
 @pytest.mark.slow
-def test_a_drawn_plastic_bar_necks_and_tears_in_two_away_from_its_grips():
-    sim = Simulation(Scene.from_toml(BAR, base_dir="."))
+@pytest.mark.parametrize("material", list(MATERIALS))
+def test_a_drawn_plastic_bar_necks_and_tears_in_two_away_from_its_grips(material):
+    sim = _bar(material)
     nodes = sim.nodes
     mass, count = float(nodes.mass.sum()), nodes.count
     before = None  # the nodes of the last frame in one piece
@@ -100,7 +117,7 @@ def test_a_drawn_plastic_bar_necks_and_tears_in_two_away_from_its_grips():
     # it necked, and tore in the neck: in the last frame before the tear, the drawn-out
     # middle is thinner than the shoulders at the grips, and the section where it tore is
     # among the thin ones (below the median section, and 10% below the thickest). The neck
-    # is diffuse: the viscous flow draws the whole middle down alike (BENCHMARKS.md).
+    # may be diffuse: a viscous flow draws the whole middle down alike (BENCHMARKS.md).
     position, m, constraint = before
     span = position[constraint < 0, 0]
     edges = np.linspace(span.min(), span.max(), 11)
@@ -109,3 +126,23 @@ def test_a_drawn_plastic_bar_necks_and_tears_in_two_away_from_its_grips():
     here = radii[where]
     assert np.nanmin(radii[3:7]) < 0.9 * min(radii[0], radii[-1]), radii
     assert here <= np.nanmedian(radii) and here < 0.9 * np.nanmax(radii), (here, radii)
+
+
+def test_the_exhausted_threshold_is_the_stress_at_which_a_uniaxial_pull_yields():
+    """σ_y = E y / √(1 + 2ν²): a uniaxial stress state whose elastic (Green) strain has the
+    Frobenius norm y = plastic_yield, E = ε (1, −ν, −ν), carries S₁₁ = σ_y (S₂₂ = S₃₃ = 0),
+    evaluated by the force kernel at the nodes of a body deformed that way."""
+    from phyxel.mechanics.ductile import exhausted_threshold
+
+    sim = _bar("gum")
+    nodes, model = sim.nodes, sim.model
+    nu, y = 0.4, 0.05
+    eps = y / np.sqrt(1 + 2 * nu ** 2)
+    F = np.diag(np.sqrt(1 + 2 * eps * np.array([1.0, -nu, -nu])))
+    nodes.displacement[:] = nodes.rest_position @ (F - np.eye(3)).T
+    sim._update_forces()
+    stress = sim.stress[nodes.constraint < 0]
+    sigma = exhausted_threshold(model.material_params, nodes.material[:1])[0]
+    np.testing.assert_allclose(sigma, 1.0e5 * y / np.sqrt(1 + 2 * nu ** 2), rtol=1e-12)
+    np.testing.assert_allclose(stress[:, 0], sigma, rtol=1e-6)
+    np.testing.assert_allclose(stress[:, 1:], 0.0, atol=1e-6 * sigma)

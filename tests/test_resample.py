@@ -360,7 +360,8 @@ def test_a_body_drawn_past_its_ductile_strain_loses_its_strength():
     assert (sim.nodes.threshold == 1.0e9).all()
     sim, F = _stretched_cube(1.6, extra)  # 0.58 > 0.5, before and after a re-reference
     ductile_stage(sim._world)
-    assert (sim.nodes.threshold == 1.0e5 * 0.1).all()  # its yield stress E × yield
+    # its uniaxial yield stress E y / √(1 + 2ν²), ν = 0.3
+    np.testing.assert_allclose(sim.nodes.threshold, 1.0e5 * 0.1 / np.sqrt(1.18), rtol=1e-12)
     sim, F = _stretched_cube(1.6, extra)
     count = sim.nodes.count
     rereference(sim._world, [0])
@@ -370,7 +371,7 @@ def test_a_body_drawn_past_its_ductile_strain_loses_its_strength():
     np.testing.assert_allclose(drawn, np.log(1.6) * np.sqrt(1.5), rtol=1e-6)
     assert (sim.nodes.threshold == 1.0e9).all()
     ductile_stage(sim._world)
-    assert (sim.nodes.threshold == 1.0e5 * 0.1).all()
+    np.testing.assert_allclose(sim.nodes.threshold, 1.0e5 * 0.1 / np.sqrt(1.18), rtol=1e-12)
 
 
 def test_drawn_strain_adds_up_a_drawing_and_cancels_a_reversal():

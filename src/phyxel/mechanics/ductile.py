@@ -7,11 +7,12 @@ reached, and one below it breaks the material before it flows. So a material wit
 true (Hencky) strain of the deformation it went through, accumulated as a tensor over the
 re-references of its body (``Nodes.drawn_strain``, ``accumulated_drawn_strain``) plus the
 strain since the last one, averaged over the node's support (``nonlocal_drawn_strain``).
-There its fracture threshold drops to its yield stress
-E × ``plastic_yield`` (``exhausted_threshold``): drawn-out material can carry no more than
-that; for crack initiation at the nodes and for the crack fronts alike, so the usual stress
-criterion (§3) starts the crack and drives it through the part that is still being drawn,
-and stops it where the torn ends relax.
+There its fracture threshold drops to its uniaxial yield stress E × ``plastic_yield`` /
+√(1 + 2ν²) (``exhausted_threshold``): drawn-out material can carry no more than that, and
+the usual stress criterion (§3) starts the crack. A crack front in such a material then
+tears through all material ahead of it that flows at that stress, whatever its drawn strain
+(``tears_at_tip``: the strain at a flowing crack tip is singular), and stops where the torn
+ends relax below it.
 Nodes whose threshold is inf (held by a constraint or next to one, or near a crack whose
 front owns the growth there) keep it.
 """
@@ -28,9 +29,18 @@ __all__ = ["exhausted_threshold", "hencky_norm", "accumulated_drawn_strain",
 
 
 def exhausted_threshold(params: np.ndarray, material: np.ndarray) -> np.ndarray:
-    """Fracture threshold [Pa] of material drawn past its ``ductile_strain``: its yield
-    stress E × plastic_yield (params: the kernels' material table; material: (k,) rows)."""
-    return params[material, mech.YOUNG] * params[material, mech.YIELD]
+    """Fracture threshold [Pa] of material drawn past its ``ductile_strain``: its uniaxial
+    yield stress σ_y = E y / √(1 + 2ν²) (params: the kernels' material table; material:
+    (k,) rows). The flow rule yields where the Frobenius norm of the elastic strain reaches
+    y = ``plastic_yield``; under a uniaxial stress σ (St. Venant–Kirchhoff) the strain is
+    σ/E (1, −ν, −ν), of norm σ √(1 + 2ν²) / E. (E y itself is above it, 15% for ν = 0.4: a
+    front in a drawn gum that flows at its yield stress, with little viscous overstress, read
+    6–8 kPa against E y = 8 kPa and arrested for seven frames while the neck drew out.)"""
+    lam = params[material, mech.LAMBDA]
+    mu = params[material, mech.MU]
+    nu = lam / (2.0 * (lam + mu))
+    return params[material, mech.YOUNG] * params[material, mech.YIELD] / np.sqrt(
+        1.0 + 2.0 * nu ** 2)
 
 
 def _gram(F: np.ndarray) -> np.ndarray:
