@@ -80,8 +80,9 @@ class Material(_Strict):
         description="Norm of the true (Hencky) strain of the deformation a re-referencing "
         "material has gone through (accumulated as a tensor over its re-references, averaged "
         "over a node's support) at which it tears: where it is exceeded the fracture threshold "
-        "drops to the yield stress young × plastic_yield, so the drawing stress starts a "
-        'crack, > 0; inf (or "inf") = never.',
+        "drops to the uniaxial yield stress young × plastic_yield / √(1 + 2 poisson²), so the "
+        "drawing stress starts a crack; a crack front in this material tears through all "
+        'material ahead of it that flows at that stress, > 0; inf (or "inf") = never.',
     )
     color: Color = Field((0.75, 0.72, 0.68), description="Linear RGB albedo, each in [0, 1].")
 
