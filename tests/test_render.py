@@ -486,3 +486,21 @@ def test_crease_pairs_hold_the_nearest_surfel_of_every_creasing_sheet(monkeypatc
             else:
                 assert (p, near[np.argmin(d[p, near])]) in found
     assert len(i) > 100
+
+
+def test_crease_pairs_skip_a_creasing_sheet_with_no_surfels():
+    """A crack's face may have no surfels yet (Fig. 1's preview has one): it finds nothing,
+    and the other sheets' pairs are as without it."""
+    import phyxel.render.creases as creases
+
+    rng = np.random.default_rng(7)
+    position = rng.random((300, 3))
+    reach = rng.uniform(0.05, 0.15, 300)
+    sheet = rng.integers(0, 2, 300)
+    pairs = [(0, 1), (1, 0)]
+    base = creases._crease_pairs(position, reach, sheet, pairs, frozenset())
+    empty = [(0, 1), (1, 0), (0, 5), (5, 0), (5, 1), (1, 5)]
+    for out, ref in zip(creases._crease_pairs(position, reach, sheet, empty, frozenset({5})),
+                        base, strict=True):
+        np.testing.assert_array_equal(out, ref)
+    assert len(base[0]) > 0

@@ -185,6 +185,8 @@ def _crease_pairs(position: np.ndarray, reach: np.ndarray, sheet: np.ndarray,
     found_i, found_j = [], []
     for s, ts in targets.items():
         mine = np.flatnonzero(sheet == s)
+        if len(mine) == 0:  # a crack's face with no surfels yet
+            continue
         # (a sheet creasing with itself would find each surfel itself)
         nearest_ts = (ts if s in fracture_sheets else ts - set(fracture_sheets)) - {s}
         if len(mine) * len(nearest_ts) > NEAREST_QUERIES:
