@@ -7,11 +7,12 @@ reached, and one below it breaks the material before it flows. So a material wit
 true (Hencky) strain of the deformation it went through, accumulated as a tensor over the
 re-references of its body (``Nodes.drawn_strain``, ``accumulated_drawn_strain``) plus the
 strain since the last one, averaged over the node's support (``nonlocal_drawn_strain``).
-There its fracture threshold drops to its yield stress
-E × ``plastic_yield`` (``exhausted_threshold``): drawn-out material can carry no more than
-that; for crack initiation at the nodes and for the crack fronts alike, so the usual stress
-criterion (§3) starts the crack and drives it through the part that is still being drawn,
-and stops it where the torn ends relax.
+There its fracture threshold drops to its uniaxial yield stress E × ``plastic_yield`` /
+√(1 + 2ν²) (``exhausted_threshold``): drawn-out material can carry no more than that, and
+the usual stress criterion (§3) starts the crack. A crack front in such a material then
+tears through all material ahead of it that flows at that stress, whatever its drawn strain
+(``tears_at_tip``: the strain at a flowing crack tip is singular), and stops where the torn
+ends relax below it.
 Nodes whose threshold is inf (held by a constraint or next to one, or near a crack whose
 front owns the growth there) keep it.
 """
@@ -24,13 +25,22 @@ from phyxel.mechanics import _kernels as mech
 
 __all__ = ["exhausted_threshold", "hencky_norm", "accumulated_drawn_strain",
            "local_drawn_strain", "nonlocal_drawn_strain",
-           "drawn_past_limit", "ductile_stage"]
+           "drawn_past_limit", "tears_at_tip", "ductile_stage"]
 
 
 def exhausted_threshold(params: np.ndarray, material: np.ndarray) -> np.ndarray:
-    """Fracture threshold [Pa] of material drawn past its ``ductile_strain``: its yield
-    stress E × plastic_yield (params: the kernels' material table; material: (k,) rows)."""
-    return params[material, mech.YOUNG] * params[material, mech.YIELD]
+    """Fracture threshold [Pa] of material drawn past its ``ductile_strain``: its uniaxial
+    yield stress σ_y = E y / √(1 + 2ν²) (params: the kernels' material table; material:
+    (k,) rows). The flow rule yields where the Frobenius norm of the elastic strain reaches
+    y = ``plastic_yield``; under a uniaxial stress σ (St. Venant–Kirchhoff) the strain is
+    σ/E (1, −ν, −ν), of norm σ √(1 + 2ν²) / E. (E y itself is above it, 15% for ν = 0.4: a
+    front in a drawn gum that flows at its yield stress, with little viscous overstress, read
+    6–8 kPa against E y = 8 kPa and arrested for seven frames while the neck drew out.)"""
+    lam = params[material, mech.LAMBDA]
+    mu = params[material, mech.MU]
+    nu = lam / (2.0 * (lam + mu))
+    return params[material, mech.YOUNG] * params[material, mech.YIELD] / np.sqrt(
+        1.0 + 2.0 * nu ** 2)
 
 
 def _gram(F: np.ndarray) -> np.ndarray:
@@ -132,6 +142,28 @@ def drawn_past_limit(world, rows: np.ndarray) -> np.ndarray:
         drawn = nonlocal_drawn_strain(world)[rows[finite]]
         out[finite] = drawn > bound[finite]
     return out
+
+
+def tears_at_tip(world, rows: np.ndarray) -> np.ndarray:
+    """(len(rows),) bool: a crack front next to the nodes ``rows`` tears through them at
+    their yield stress (``exhausted_threshold``): those of a material with a finite
+    ``ductile_strain``.
+
+    The drawn strain that starts a tear (``drawn_past_limit``) is a support mean; at the tip
+    of a crack in material that flows, the strain is singular (the centred fan of a
+    perfectly plastic crack tip, strain ~ 1/r; the HRR field with hardening), so the
+    material just ahead of a front is drawn past any finite limit as soon as it yields,
+    however far the support mean is from it. The node spacing cannot resolve that zone,
+    so a front reads it from the stress: it moves where the stress ahead of it reaches the
+    yield stress (the material there flows) and arrests where it falls below (the torn ends
+    relax). Measured in ``scenes/bubble_gum.toml`` without this rule: the front's stress
+    was 7–13 kPa (yield 2 kPa), but 80% of its nodes read the material's 100 kPa, their
+    support means 0.9–1.1 < 1.2, and the front crept for six frames without parting the gum."""
+    rows = np.asarray(rows, np.int64)
+    limit = world.model.ductile_strain
+    if limit is None or len(rows) == 0:
+        return np.zeros(len(rows), bool)
+    return np.isfinite(limit[world.nodes.material[rows]])
 
 
 def ductile_stage(world, cracked: set[int] = frozenset()) -> None:
