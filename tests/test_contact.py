@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from phyxel import Scene, Simulation
-from phyxel.fracture.surface import planar_cut
+from phyxel.fracture.surface import CrackSet, CrackSurface, planar_cut
 from tests.physics_scenes import material
 
 
@@ -346,8 +346,9 @@ def test_crack_plane_takes_a_slot_from_three_boundary_planes():
     normal[0, :3] = np.eye(3)  # three boundary faces (a corner) ...
     depth = np.array([[0.0, 0.002, 0.004]])  # ... all shallower than the crack
     crack = np.array([[[-1.0, -1.0, -0.006], [1.0, -1.0, -0.006], [0.0, 1.0, -0.006]]])
-    _kernels.add_crack_planes(X, np.array([0]), np.array([0, 1]), np.array([0]), crack,
-                              np.array([0.02]), normal, depth)
+    _, closest, distance = CrackSet([CrackSurface(crack)]).closest(X, 0.02)
+    _kernels.add_crack_planes(X, np.array([0]), closest, distance, np.array([0.02]), normal,
+                              depth)
     np.testing.assert_allclose(normal[0, 2], [0.0, 0.0, -1.0])
     assert depth[0, 2] == pytest.approx(0.006)
     np.testing.assert_array_equal(normal[0, :2], np.eye(3)[:2])

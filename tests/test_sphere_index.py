@@ -59,3 +59,36 @@ def test_no_spheres_or_no_points_give_empty_candidates():
     offsets, found, has = SphereIndex(np.ones((4, 3)), np.ones(4)).candidates(np.zeros((0, 3)),
                                                                               0.1)
     assert offsets.tolist() == [0] and len(found) == 0 and len(has) == 0
+
+
+@pytest.mark.parametrize("count", [300, 5000])
+def test_closest_triangle_within_reach_is_the_nearest_of_the_candidates(count):
+    from phyxel.fracture.crack_index import CrackIndex
+    from phyxel.geometry._kernels import closest_point_triangle
+
+    def closest_point_triangles(p, triangles):  # the closest-point kernel, one by one
+        return np.array([closest_point_triangle(*p, *t.ravel())[:3] for t in triangles])
+
+    rng = np.random.default_rng(count)
+    corners = rng.uniform(-1, 1, (count, 1, 3)) + rng.normal(0, 0.05, (count, 3, 3))
+    points = rng.uniform(-1.1, 1.1, (300, 3))
+    reach = rng.uniform(0.0, 0.3, 300)
+    cracks = CrackSet([CrackSurface(corners)])
+    index = CrackIndex().sync([CrackSurface(corners[: count // 2])])
+    index.sync([CrackSurface(corners)])  # two parts: the rebuilt base and the recent appends
+    for answer, (triangles, search) in ((cracks.closest(points, reach), (corners, cracks)),
+                                        (index.closest(points, reach),
+                                         (index.triangles, index))):
+        offsets, cand, _ = search.candidates(points, reach)
+        best, point, distance = answer
+        for p in range(len(points)):
+            rows = cand[offsets[p]:offsets[p + 1]]
+            if len(rows) == 0:
+                assert best[p] == -1 and distance[p] == np.inf
+                continue
+            q = closest_point_triangles(points[p], triangles[rows])
+            gap = np.linalg.norm(q - points[p], axis=1)
+            k = int(np.argmin(gap))  # the first of equal distances: the smaller index
+            assert best[p] == rows[k]
+            np.testing.assert_allclose(point[p], q[k], rtol=0, atol=1e-12)
+            assert distance[p] == pytest.approx(gap[k], rel=1e-12)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
-from phyxel.geometry._kernels import closest_point_triangle
 from phyxel.geometry.linalg3 import cofactor
 
 PLANE, SPHERE, BOX = 0, 1, 2
@@ -118,10 +117,10 @@ cosine (≈ 37°)."""
 
 
 @njit
-def add_crack_planes(X, nodes, cand_offsets, cand, triangles, spacing, out_normal,
-                     out_depth):
-    """Add to the planes of each node i = nodes[s] the tangent plane of the closest point q
-    on its candidate crack triangles (normal (q − X_i)/|q − X_i|, depth |q − X_i|): the
+def add_crack_planes(X, nodes, closest, distance, spacing, out_normal, out_depth):
+    """Add to the planes of each node i = nodes[s] the tangent plane of the closest point
+    q = closest[s] on the crack triangles near it, at ``distance[s]`` (inf: none; normal
+    (q − X_i)/|q − X_i|, depth |q − X_i|): the
     fracture face of its part even where no fracture surfel was sampled (a prescribed cut).
     A plane of the same direction as a kept one (cosine > PLANE_COSINE) replaces it if
     shallower; otherwise it takes a free slot or the deepest one's. The crack plane always
@@ -130,17 +129,8 @@ def add_crack_planes(X, nodes, cand_offsets, cand, triangles, spacing, out_norma
     neighbour (a freshly cut one-node fragment was shot off at ~100 m/s that way)."""
     for s in range(nodes.shape[0]):
         i = nodes[s]
-        best = np.inf
-        q0 = q1 = q2 = 0.0
-        for e in range(cand_offsets[s], cand_offsets[s + 1]):
-            k = cand[e]
-            qx, qy, qz, _ = closest_point_triangle(
-                X[i, 0], X[i, 1], X[i, 2], triangles[k, 0, 0], triangles[k, 0, 1],
-                triangles[k, 0, 2], triangles[k, 1, 0], triangles[k, 1, 1], triangles[k, 1, 2],
-                triangles[k, 2, 0], triangles[k, 2, 1], triangles[k, 2, 2])
-            d = np.sqrt((qx - X[i, 0]) ** 2 + (qy - X[i, 1]) ** 2 + (qz - X[i, 2]) ** 2)
-            if d < best:
-                best, q0, q1, q2 = d, qx, qy, qz
+        best = distance[s]
+        q0, q1, q2 = closest[s, 0], closest[s, 1], closest[s, 2]
         if best == np.inf or best == 0.0 or best >= spacing[i]:
             continue
         n0, n1, n2 = (q0 - X[i, 0]) / best, (q1 - X[i, 1]) / best, (q2 - X[i, 2]) / best

@@ -244,9 +244,9 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
             touched[nbr.sources()[cut]] = True
             touched[nbr.indices[cut]] = True
             near = rows[touched[rows]]
-            offsets, cand, _ = cracks.candidates(nodes.rest_position[near], nodes.spacing[near])
-            _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), offsets,
-                                      cand, cracks.triangles, nodes.spacing, normal, depth)
+            _, closest, distance = cracks.closest(nodes.rest_position[near], nodes.spacing[near])
+            _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), closest,
+                                      distance, nodes.spacing, normal, depth)
     return depth, normal
 
 

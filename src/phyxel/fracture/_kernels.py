@@ -409,6 +409,66 @@ def block_candidates(points, reach, centres, radius, block, block_centre, block_
             offsets[p + 1] = found
 
 
+@njit(inline="always")
+def _keep_closest(points, p, k, triangles, out_index, out_point, out_distance):
+    """The closest point on triangle k to points[p] replaces out_*[p] if it is closer (at
+    equal distance, if k is the smaller index)."""
+    qx, qy, qz, _ = closest_point_triangle(
+        points[p, 0], points[p, 1], points[p, 2], triangles[k, 0, 0], triangles[k, 0, 1],
+        triangles[k, 0, 2], triangles[k, 1, 0], triangles[k, 1, 1], triangles[k, 1, 2],
+        triangles[k, 2, 0], triangles[k, 2, 1], triangles[k, 2, 2])
+    d = np.sqrt((qx - points[p, 0]) ** 2 + (qy - points[p, 1]) ** 2 + (qz - points[p, 2]) ** 2)
+    if d < out_distance[p] or (d == out_distance[p] and k < out_index[p]):
+        out_distance[p] = d
+        out_index[p] = k
+        out_point[p, 0], out_point[p, 1], out_point[p, 2] = qx, qy, qz
+
+
+@njit_parallel
+def grid_closest(points, reach, centres, radius, max_radius, cells, cell, start, order,
+                 members, first, triangles, out_index, out_point, out_distance):
+    """Per point p, the closest point on the triangles first + members[t] whose bounding
+    sphere (centres[t], radius[t]: the hash grid of ``grid_candidates``) comes within
+    reach[p], kept in out_index/out_point/out_distance where closer than what they hold
+    (ties: the smaller triangle index); ``triangles`` is indexed by that index."""
+    size = start.shape[0] - 1
+    for p in prange(points.shape[0]):
+        span = reach[p] + max_radius
+        lo = np.empty(3, np.int64)
+        hi = np.empty(3, np.int64)
+        for c in range(3):
+            lo[c] = np.int64(np.floor((points[p, c] - span) / cell))
+            hi[c] = np.int64(np.floor((points[p, c] + span) / cell))
+        for ix in range(lo[0], hi[0] + 1):
+            for iy in range(lo[1], hi[1] + 1):
+                for iz in range(lo[2], hi[2] + 1):
+                    b = _bucket(ix, iy, iz, size)
+                    for q in range(start[b], start[b + 1]):
+                        t = order[q]
+                        if cells[t, 0] != ix or cells[t, 1] != iy or cells[t, 2] != iz:
+                            continue  # another cell hashed to the same bucket
+                        if _spheres_apart(points, p, reach[p], centres, t, radius[t]):
+                            continue
+                        _keep_closest(points, p, first + members[t], triangles, out_index,
+                                      out_point, out_distance)
+
+
+@njit_parallel
+def block_closest(points, reach, centres, radius, block, block_centre, block_radius, first,
+                  triangles, out_index, out_point, out_distance):
+    """``grid_closest`` by the block scan of ``block_candidates`` (sphere q is triangle
+    first + q)."""
+    t = centres.shape[0]
+    for p in prange(points.shape[0]):
+        for b in range(block_radius.shape[0]):
+            if _spheres_apart(points, p, reach[p], block_centre, b, block_radius[b]):
+                continue
+            for q in range(b * block, min(t, (b + 1) * block)):
+                if not _spheres_apart(points, p, reach[p], centres, q, radius[q]):
+                    _keep_closest(points, p, first + q, triangles, out_index, out_point,
+                                  out_distance)
+
+
 @njit
 def thin_front(nodes, closed, spacing, out_keep, out_corners):
     """Node removal of ``front._thin``: in order, a node (not an open front's end) whose

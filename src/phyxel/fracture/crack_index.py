@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel.fracture import _kernels
-from phyxel.fracture.sphere_index import BLOCK_SCAN
+from phyxel.fracture.sphere_index import BLOCK_SCAN, closest_on
 from phyxel.fracture.surface import CrackSet, CrackSurface
 
 __all__ = ["CrackIndex"]
@@ -87,6 +87,12 @@ class CrackIndex:
         _kernels.merge_candidates(base[0], base[1], recent[0], recent[1], len(self._base),
                                   offsets, out)
         return offsets, out, base[2] | recent[2]
+
+    def closest(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``CrackSet.closest`` over every crack: the triangle (an index into
+        ``triangles``), the closest point and its distance per point."""
+        return closest_on([(self._base._spheres, 0), (self._recent._spheres, len(self._base))],
+                          self.triangles, points, radius)
 
     def _reset(self) -> None:
         self._size = 0

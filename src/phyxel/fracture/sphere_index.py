@@ -18,7 +18,8 @@ import numpy as np
 
 from phyxel.fracture import _kernels
 
-__all__ = ["BLOCK", "BLOCK_SCAN", "LARGE_SHARE", "LONG_TAIL", "SphereIndex", "empty_csr"]
+__all__ = ["BLOCK", "BLOCK_SCAN", "LARGE_SHARE", "LONG_TAIL", "SphereIndex", "closest_on",
+           "empty_csr"]
 
 BLOCK = 8
 """Spheres per block of the block scan."""
@@ -95,6 +96,31 @@ class SphereIndex:
                               offsets, out)
         return offsets, out, np.diff(offsets) > 0
 
+    def closest(self, points: np.ndarray, radius, triangles: np.ndarray, first: int,
+                out_index: np.ndarray, out_point: np.ndarray, out_distance: np.ndarray) -> None:
+        """For spheres that bound triangles (sphere q bounds ``triangles[first + q]``): per
+        point, the closest point on the triangles whose sphere comes within ``radius``,
+        written to out_index (m,) / out_point (m, 3) / out_distance (m,) where closer than
+        what they hold (at equal distance, the smaller index), so that several indexes can
+        be asked in turn. One pass: no list of candidates."""
+        points = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
+        m = len(points)
+        if len(self) == 0 or m == 0:
+            return
+        reach = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, np.float64), (m,)))
+        if len(self) <= BLOCK_SCAN:
+            centre, spread = self._block_spheres()
+            _kernels.block_closest(points, reach, self.centres, self.radii, BLOCK, centre,
+                                   spread, first, triangles, out_index, out_point, out_distance)
+            return
+        for size_class, (members, centres, radii, largest) in enumerate(self._sizes()):
+            if len(members):
+                cell, cells, start, order = self._grid(size_class,
+                                                       0.5 * (float(reach.max()) + largest))
+                _kernels.grid_closest(points, reach, centres, radii, largest, cells, cell,
+                                      start, order, members, first, triangles, out_index,
+                                      out_point, out_distance)
+
     def _block_spheres(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounding spheres of the blocks of BLOCK consecutive spheres."""
         if self._blocks is None:
@@ -127,6 +153,20 @@ class SphereIndex:
             self._grids[size_class, cell] = (cell, *_hash_grid(self._sizes()[size_class][1],
                                                                cell))
         return self._grids[size_class, cell]
+
+
+def closest_on(parts, triangles: np.ndarray, points: np.ndarray,
+               radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per point, the closest point on the triangles whose bounding sphere comes within
+    ``radius``, over the sphere indexes ``parts`` ((SphereIndex, first): its sphere q bounds
+    triangles[first + q]): the triangle (m,) (−1: none), the point (m, 3) and the distance
+    (m,) (inf: none); at equal distances, the triangle of smaller index."""
+    m = len(np.asarray(points).reshape(-1, 3))
+    index, point, distance = np.full(m, -1, np.int64), np.zeros((m, 3)), np.full(m, np.inf)
+    triangles = np.ascontiguousarray(triangles, np.float64)
+    for spheres, first in parts:
+        spheres.closest(points, radius, triangles, int(first), index, point, distance)
+    return index, point, distance
 
 
 def _hash_grid(centres: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture import _kernels
-from phyxel.fracture.sphere_index import SphereIndex
+from phyxel.fracture.sphere_index import SphereIndex, closest_on
 from phyxel.mls import _kernels as mls_kernels
 
 __all__ = ["CrackSurface", "CrackSet", "TriangleGroups", "planar_cut", "set_crack_fronts"]
@@ -114,6 +114,12 @@ class CrackSet:
         (scalar or per point) starting at each point (their bounding spheres come within the
         radius), in increasing order, and the (m,) bool mask of points with any."""
         return self._spheres.candidates(points, radius)
+
+    def closest(self, points: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per point, the closest point on the triangles whose bounding sphere comes within
+        ``radius`` (scalar or per point): the triangle (m,) (−1: none), the point (m, 3) and
+        its distance (m,) (inf: none); at equal distances, the triangle of smaller index."""
+        return closest_on([(self._spheres, 0)], self.triangles, points, radius)
 
     def groups(self) -> TriangleGroups:
         """The triangles of each crack in Z-order of their centres (so that runs are compact
