@@ -305,3 +305,64 @@ def test_heaviest_part_of_each_point_by_brute_force():
         want = min(sums, key=lambda part: (-sums[part], part)) if sums else -1
         assert best[p] == want
     assert (parts > 1).sum() > 50 and (parts == 0).sum() > 5
+
+
+def test_segment_tests_read_the_same_radius_per_node_as_per_pair():
+    """A surfel pair's support radius is its node's: read from the node (h_of_neighbour,
+    no pair-sized copy) the weights, cuts and lowered rows are the same to the bit."""
+    from phyxel.mls.transparency import _segment_tests
+
+    rng, X, h, surfaces, _, _ = _scene(3)
+    h = h * rng.uniform(0.8, 1.2, len(X))  # radii differ from node to node
+    points = rng.uniform(-0.45, 0.45, (400, 3))
+    embedding = build_embedding(points, np.zeros(400, np.int64), X, h, np.zeros(len(X), np.int64))
+    cracks = CrackSet(surfaces)
+    rows = np.arange(400)
+    reach = np.full(400, float(h.max()))
+    answers = []
+    for h_pair, by_node in ((h[embedding.indices], False), (h, True)):
+        raw, cuts = embedding.raw.copy(), PairCuts.empty(len(embedding.indices))
+        lowered = _segment_tests(embedding.offsets, embedding.indices, rows, points, X, h_pair,
+                                 cracks, reach, raw, cuts.crack, cuts.point, by_node)
+        answers.append((raw, cuts.crack, cuts.point, lowered))
+    for a, b in zip(*answers, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert answers[0][3].sum() > 20  # the cracks cut some surfels' pairs
+
+
+def test_a_node_point_smoothed_from_itself_equals_the_tree_anchor():
+    rng, X, h, surfaces, offsets, indices = _scene(4)
+    source = np.repeat(np.arange(len(X)), np.diff(offsets))
+
+    class Nbr:
+        pass
+
+    nbr = Nbr()
+    nbr.offsets, nbr.indices = offsets, indices
+    nbr.transparency_weight = weight(np.linalg.norm(X[indices] - X[source], axis=1) / h[source])
+    stress = rng.normal(0, 1e4, (len(X), 6))
+    rows = rng.choice(len(X), 120, replace=False)
+    tree = cKDTree(X)
+    by_tree = sample_stress(tree, nbr, X, h, stress, X[rows])
+    given = sample_stress(tree, nbr, X, h, stress, X[rows], rows)
+    for a, b in zip(by_tree, given, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_stress_bounds_and_front_centres_equal_numpy_to_the_bit():
+    from phyxel.fracture import _kernels
+
+    rng = np.random.default_rng(5)
+    stress = rng.normal(0, 1e4, (300, 6))
+    bound = np.empty(300)
+    _kernels.stress_bounds(stress, bound)
+    np.testing.assert_array_equal(
+        bound, np.sqrt((stress[:, :3] ** 2).sum(1) + 2 * (stress[:, 3:] ** 2).sum(1)))
+    sizes = np.array([1, 3, 8, 9, 40, 257])  # fronts of one node to more than numpy's blocks
+    nodes = rng.normal(size=(int(sizes.sum()), 3)) * 10 ** rng.uniform(-3, 1, (int(sizes.sum()), 1))
+    centre = np.empty_like(nodes)
+    _kernels.front_centres(nodes, sizes, centre)
+    start = np.concatenate([[0], np.cumsum(sizes)])
+    for a, b in zip(start[:-1], start[1:], strict=True):
+        np.testing.assert_array_equal(centre[a:b], np.broadcast_to(nodes[a:b].mean(axis=0),
+                                                                   (b - a, 3)))

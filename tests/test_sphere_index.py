@@ -32,11 +32,12 @@ def test_candidates_are_the_spheres_within_reach(count, tail, split):
         np.testing.assert_array_equal(found[offsets[p]:offsets[p + 1]], np.flatnonzero(within[p]))
     np.testing.assert_array_equal(has, within.any(axis=1))
     if count > sphere_index.BLOCK_SCAN:  # the path taken
-        _, large, _, _ = index._sizes()[1]
+        large, *_ = index._sizes()[1]
         assert (len(large) > 0) == (tail and split)
-    scalar = index.candidates(points, 0.05)  # one reach for all
+    offsets, found, _ = index.candidates(points, 0.05)  # one reach for all
     within = _brute(points, np.full(400, 0.05), centres, radii)
-    assert len(scalar[1]) == within.sum()
+    for p in range(len(points)):
+        np.testing.assert_array_equal(found[offsets[p]:offsets[p + 1]], np.flatnonzero(within[p]))
 
 
 def test_run_candidates_of_a_crack_set_are_its_runs_within_reach():

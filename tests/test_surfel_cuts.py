@@ -91,8 +91,7 @@ def test_unique_cells_equal_numpys_unique_rows():
 
 
 def test_near_nodes_are_the_nodes_within_the_radius_of_some_point():
-    from phyxel.mls import _kernels
-    from phyxel.mls.embedding import node_grid
+    from phyxel.mls.embedding import node_grid, nodes_near
 
     rng = np.random.default_rng(5)
     X = rng.uniform(0, 1, (3000, 3)) * [1.0, 0.2, 0.6]
@@ -106,8 +105,8 @@ def test_near_nodes_are_the_nodes_within_the_radius_of_some_point():
     np.testing.assert_array_equal(members, np.argsort(key, kind="stable"))
     np.testing.assert_array_equal(start, np.searchsorted(np.sort(key),
                                                          np.arange(int(np.prod(dims)) + 1)))
-    first, any_ = np.zeros(3000, bool), np.zeros(3000, bool)
-    _kernels.mark_near_nodes(points, group, X, radius, *grid, first, any_)
+    any_, first = nodes_near(X, points, radius, group)
+    np.testing.assert_array_equal(nodes_near(X, points, radius, group, grid)[1], first)
     close = np.linalg.norm(points[:, None] - X[None], axis=2) <= radius
     np.testing.assert_array_equal(any_, close.any(axis=0))
     np.testing.assert_array_equal(first, close[group == 0].any(axis=0))

@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from phyxel.contact.obstacles import ObstacleSet
 from phyxel.fracture.control import FractureControl, node_thresholds
+from phyxel.fracture.nearest import NearestNodes
 from phyxel.fracture.painted import sample_painted
 from phyxel.fracture.prescoring import score_nodes
 from phyxel.fracture.propagation import STEP_CAP
@@ -84,8 +85,10 @@ class World:
     pending_cuts: PendingCuts = field(default_factory=PendingCuts)
     contact_grid: object = None
     painted_exclusion: object = None
-    nearest: dict = field(default_factory=dict)
-    """``fracture.nearest.NearestNodes`` of the fracture stage's repeated queries, by name."""
+    crack_node_nearest: NearestNodes = field(default_factory=NearestNodes)
+    """The node nearest each crack node, remembered between fracture updates."""
+    probe_nearest: NearestNodes = field(default_factory=NearestNodes)
+    """The node nearest each point where a crack node's stress is read."""
 
     def __post_init__(self):
         if self.pair_cuts is None:

@@ -23,8 +23,7 @@ from phyxel.contact import _kernels
 from phyxel.contact.surfel_grid import surfel_planes
 from phyxel.fracture.stage import all_cracks
 from phyxel.integrate._kernels import RIGID
-from phyxel.mls import _kernels as mls_kernels
-from phyxel.mls.embedding import node_grid
+from phyxel.mls.embedding import node_grid, nodes_near
 
 __all__ = ["Topology", "component_labels", "current_topology", "force_topology",
            "fragment_labels"]
@@ -261,32 +260,22 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
     dirty[nbr.sources()[fresh]] = True
     dirty[nbr.indices[fresh]] = True
     new_surfels = world.surfels.rest_position[top.key[2]:]
-    if len(new_surfels):
-        _mark_near(nodes.rest_position, new_surfels, SURFEL_SEARCH * float(nodes.spacing.max()),
-                   dirty)
-    # a crack that grows past a node whose pairs it (or another crack) had cut already
-    # gives the node a nearer crack plane with no new cut and maybe no surfel in reach
     new_triangles = _new_triangles(world, top.triangles)
-    if len(new_triangles):
+    if len(new_surfels) or len(new_triangles):
+        reach = SURFEL_SEARCH * float(nodes.spacing.max())
         centres = new_triangles.mean(axis=1)
-        radius = np.linalg.norm(new_triangles - centres[:, None], axis=2).max()
-        _mark_near(nodes.rest_position, centres, float(nodes.spacing.max()) + float(radius),
-                   dirty)
+        # a crack that grows past a node whose pairs it (or another crack) had cut already
+        # gives the node a nearer crack plane with no new cut and maybe no surfel in reach
+        radius = float(np.linalg.norm(new_triangles - centres[:, None], axis=2).max(initial=0.0))
+        beyond = float(nodes.spacing.max()) + radius
+        grid = node_grid(nodes.rest_position, max(reach, beyond))  # one grid for both
+        dirty |= nodes_near(nodes.rest_position, new_surfels, reach, grid=grid)[0]
+        dirty |= nodes_near(nodes.rest_position, centres, beyond, grid=grid)[0]
     rows = np.flatnonzero(dirty)
     if len(rows) == 0:
         return False
     _surface_planes(world, rows, depth, normal)
     return True
-
-
-def _mark_near(rest_position: np.ndarray, points: np.ndarray, reach: float,
-               out: np.ndarray) -> None:
-    """Set ``out`` (n,) at the nodes within ``reach`` [m] of any of ``points`` (m, 3)."""
-    X = np.ascontiguousarray(rest_position, np.float64)
-    near = np.zeros(len(X), bool)
-    mls_kernels.mark_near_nodes(np.ascontiguousarray(points, np.float64),
-                                np.zeros(len(points), np.int64), X, reach,
-                                *node_grid(X, reach), near, out)
 
 
 def _triangle_counts(world) -> list[int]:

@@ -159,7 +159,7 @@ def stress_bounds(stress, out):
 def front_centres(nodes, sizes, out):
     """out[i]: the mean of the nodes of the front holding row i, the fronts' rows being
     consecutive in ``nodes`` (k, 3), ``sizes`` rows each (summed in row order, as numpy's
-    ``mean(axis=0)`` does)."""
+    ``mean(axis=0)`` does for C-ordered rows, which fronts' nodes are)."""
     start = 0
     for f in range(sizes.shape[0]):
         stop = start + sizes[f]

@@ -31,7 +31,6 @@ from phyxel.fracture.front import (
     sweep_triangles,
 )
 from phyxel.fracture.initiation import Site, find_sites, new_front
-from phyxel.fracture.nearest import NearestNodes
 from phyxel.fracture.painted_guide import follow as follow_painted
 from phyxel.fracture.painted_guide import steer as steer_painted
 from phyxel.fracture.propagation import classify, propagate_all
@@ -192,7 +191,7 @@ def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     probes = points + AHEAD * nodes.spacing[closest, None] * away
     stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
                                    nodes.support_radius, fracture_stress(world), probes,
-                                   _nearest(world, "probes", probes))
+                                   world.probe_nearest.query(world.rest_tree, probes))
     return stress, anchor, closest
 
 
@@ -209,15 +208,7 @@ def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     away = np.where(has[:, None], direction, points - centre)  # a new loop grows outwards
     length = np.linalg.norm(away, axis=1, keepdims=True)
     away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
-    return points, away, _nearest(world, "crack nodes", points)
-
-
-def _nearest(world, name: str, points: np.ndarray) -> np.ndarray:
-    """The node nearest each point, through the world's remembered query ``name`` (most
-    crack nodes stay put from one update to the next)."""
-    if name not in world.nearest:
-        world.nearest[name] = NearestNodes()
-    return world.nearest[name].query(world.rest_tree, points)
+    return points, away, world.crack_node_nearest.query(world.rest_tree, points)
 
 
 def _set_targets(world, moves: list, snap: np.ndarray) -> None:

@@ -23,8 +23,9 @@ def sample_stress(tree, nbr, rest_position: np.ndarray, support_radius: np.ndarr
     and that they see, weighted by ω(|p − X_j|/h_j), and the (m,) nearest node (−1 where
     no node covers the point). tree : cKDTree over ``rest_position``; nbr : the node
     neighbourhood (its transparency weights say who sees whom); ``nearest`` : the node
-    nearest each point where the caller knows it (the points are nodes), else found in the
-    tree.
+    nearest each point where the caller knows it (points that are nodes are their own
+    nearest: where two nodes share a position, the tree might give the other), else found
+    in the tree.
 
     A point sees its nearest node (its anchor) and the nodes the anchor still couples to,
     so the candidates are the anchor's row of the neighbourhood: one kernel, no search."""

@@ -65,13 +65,8 @@ class CrackSurface:
         if self.segments is not None:
             return self.segments
         front = np.asarray(self.front, float).reshape(-1, 3)
-        if len(front) == 0:
-            return np.zeros((0, 2, 3))
-        if len(front) == 1:
-            return np.stack([front, front], axis=1)
-        ends = np.roll(front, -1, axis=0) if self.front_closed else front[1:]
-        starts = front if self.front_closed else front[:-1]
-        return np.stack([starts, ends], axis=1)
+        return _polyline_segments(front, np.array([len(front)]),
+                                  np.array([bool(self.front_closed)]))[0]
 
 
 class CrackSet:
@@ -169,26 +164,34 @@ class CrackSet:
 def set_crack_fronts(surfaces: list[CrackSurface], fronts) -> None:
     """Every surface's front segments from the fronts (objects with ``nodes``, ``closed``
     and ``crack``): surface c takes the segments of the fronts of crack c, in their order
-    (several after a split, §3.3), each front's as ``front_segments`` gives them for its
-    polyline."""
-    sizes = np.array([len(f.nodes) for f in fronts], np.int64)
+    (several after a split, §3.3)."""
     nodes = np.concatenate([f.nodes for f in fronts]) if fronts else np.zeros((0, 3))
-    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
-    size = np.repeat(sizes, sizes)
-    closed = np.repeat(np.array([bool(f.closed) for f in fronts], bool), sizes)
-    local = np.arange(len(nodes)) - start
-    last = local == size - 1
-    # a loop closes back to its first node; an open front has no segment from its last
-    # node, but a single node is a point segment
-    keep = closed | ~last | (size == 1)
-    end = np.where(last, np.where(closed, start, np.arange(len(nodes))), np.arange(len(nodes)) + 1)
-    crack = np.repeat(np.array([f.crack for f in fronts], np.int64), sizes)[keep]
+    segments, owner = _polyline_segments(nodes, np.array([len(f.nodes) for f in fronts],
+                                                         np.int64),
+                                         np.array([bool(f.closed) for f in fronts], bool))
+    crack = np.array([f.crack for f in fronts], np.int64)[owner]
     order = np.argsort(crack, kind="stable")
-    rows = np.flatnonzero(keep)[order]
-    segments = np.stack([nodes[rows], nodes[end[rows]]], axis=1)
+    segments = segments[order]
     bounds = np.searchsorted(crack[order], np.arange(len(surfaces) + 1))
     for c, surface in enumerate(surfaces):
         surface.segments = segments[bounds[c]:bounds[c + 1]]
+
+
+def _polyline_segments(nodes: np.ndarray, sizes: np.ndarray,
+                       closed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The segments (s, 2, 3) of polylines stored one after another in ``nodes`` (k, 3),
+    sizes[f] nodes each, closed[f] for a loop, in order, and (s,) the polyline of each. A
+    loop closes back to its first node; an open polyline has no segment from its last node;
+    a single node is a point segment."""
+    count = len(nodes)
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    size = np.repeat(sizes, sizes)
+    loop = np.repeat(closed, sizes)
+    last = np.arange(count) - start == size - 1
+    rows = np.flatnonzero(loop | ~last | (size == 1))
+    end = np.where(last, np.where(loop, start, np.arange(count)), np.arange(count) + 1)
+    owner = np.repeat(np.arange(len(sizes)), sizes)
+    return np.stack([nodes[rows], nodes[end[rows]]], axis=1).reshape(-1, 2, 3), owner[rows]
 
 
 def _spread_bits(v: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from phyxel.fracture.surface import CrackSet
 from phyxel.fracture.surfel_parts import follow_one_part
 from phyxel.fracture.surfels import visibility_points
 from phyxel.mls import _kernels as mls_kernels
-from phyxel.mls.embedding import node_grid
+from phyxel.mls.embedding import nodes_near
 from phyxel.mls.transparency import cut_embedding
 
 __all__ = ["PendingCuts", "near_nodes", "settle_surfel_cuts"]
@@ -79,9 +79,7 @@ def near_nodes(world, centres: list[np.ndarray], swept: CrackSet,
         keys, extra = _unique_cells(keys, extra)  # (cell, from ``more``)
         points = (keys + 0.5) * cell
         radius = float(nodes.support_radius.max()) + swept.reach + 0.87 * cell
-        X = np.ascontiguousarray(nodes.rest_position)
-        mls_kernels.mark_near_nodes(points, extra, X, radius, *node_grid(X, radius), masks[0],
-                                    masks[1])
+        masks[1], masks[0] = nodes_near(nodes.rest_position, points, radius, extra)
     return masks[0] if more is None else (masks[0], masks[1])
 
 

@@ -421,20 +421,19 @@ CHUNKS = 64
 
 
 @njit_parallel
-def transparency_weights(offsets, indices, rows, P, X, h_pair, h_of_neighbour, candidate_offsets,
-                         candidates,
-                         group_start, plane, bounds, slab, box, sphere, triangles,
+def transparency_weights(offsets, indices, rows, P, X, h, h_of_neighbour, candidate_offsets,
+                         candidates, group_start, plane, bounds, slab, box, sphere, triangles,
                          triangle_crack, front_segments, front_offsets, kappa, weight_inout,
                          cut_crack, cut_point, out_lowered, grid_lo, grid_cell, grid_dims,
                          grid_start, grid_items):
     """Transparency weights for the pairs (p, j) of the sources p = rows[q] of a CSR, P[q]
     the point of source rows[q] (Organ et al. 1996; Pauly et al. 2005, §2.1): if the segment
     P_p→X_j crosses a crack surface at x_s, at
-    distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h_pair[k]
-    (or, with ``h_of_neighbour``, h = h_pair[j]: the support radius of the pair's node);
-    the most opaque crossing counts, and weights only ever decrease (cuts never heal); a
-    crack with no front cuts fully. Node pairs use P = X and h_pair = h_i; surfel embeddings
-    P = surfels and h_pair = h_j (per node, with h_of_neighbour, so no pair-sized copy).
+    distance d_s from that crack's front, ω' = ω(|X_j − P_p|/h + (2 d_s/(κ h))²), h = h[k] per
+    pair (or, with ``h_of_neighbour``, h = h[j] per node: the support radius of the pair's
+    node); the most opaque crossing counts, and weights only ever decrease (cuts never
+    heal); a crack with no front cuts fully. Node pairs use P = X and h_k = h_i; surfel
+    embeddings P = surfels and the nodes' radii with h_of_neighbour (no pair-sized copy).
 
     The triangles come in runs (``CrackSet.groups``: group_start, per-triangle plane and
     bounds, per-run slab, box and sphere); ``candidates`` (CSR per source, increasing) lists
@@ -481,7 +480,7 @@ def transparency_weights(offsets, indices, rows, P, X, h_pair, h_of_neighbour, c
                 for c in range(3):
                     ends[c, a] = X[j, c]
                     ends[3 + c, a] = X[j, c] - P[q, c]
-                pads[a] = 1e-6 * (h_pair[indices[k]] if h_of_neighbour else h_pair[k])
+                pads[a] = 1e-6 * (h[indices[k]] if h_of_neighbour else h[k])
                 length2[a] = ends[3, a] * ends[3, a] + ends[4, a] * ends[4, a] \
                     + ends[5, a] * ends[5, a]
             for b in range(runs):
@@ -495,8 +494,8 @@ def transparency_weights(offsets, indices, rows, P, X, h_pair, h_of_neighbour, c
                 k = base + a
                 before = weight_inout[k]
                 if before > 0.0:
-                    h = h_pair[indices[k]] if h_of_neighbour else h_pair[k]
-                    _pair_weight(q, k, indices[k], P, X, h, first, runs, candidates,
+                    h_k = h[indices[k]] if h_of_neighbour else h[k]
+                    _pair_weight(q, k, indices[k], P, X, h_k, first, runs, candidates,
                                  passed, sides, a, group_start, plane, bounds, triangles,
                                  triangle_crack, front_segments, front_offsets, kappa,
                                  weight_inout, cut_crack, cut_point, hit, grid_lo, grid_cell,

@@ -14,7 +14,8 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Embedding", "build_embedding", "node_grid", "deform", "append_embedding",
+__all__ = ["Embedding", "build_embedding", "node_grid", "nodes_near", "deform",
+           "append_embedding",
            "point_gradient", "point_jacobian"]
 
 
@@ -56,6 +57,24 @@ def node_grid(rest_position: np.ndarray, reach: float):
     _kernels.sort_into_cells(np.ascontiguousarray(rest_position, np.float64), lo, cell, dims,
                              cell_start, cell_nodes)
     return lo, cell, dims, cell_start, cell_nodes
+
+
+def nodes_near(rest_position: np.ndarray, points: np.ndarray, reach: float,
+               group: np.ndarray | None = None, grid: tuple | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) bool the nodes within ``reach`` [m] of any of the rest ``points`` (m, 3)
+    (|P − X_j| ≤ reach), and (n,) bool those within reach of a point whose ``group`` (m,)
+    is 0 (all points, without groups), through the dense node grid (``grid``: one of
+    ``node_grid`` with cells of at least ``reach``, to share between queries)."""
+    X = np.ascontiguousarray(rest_position, np.float64)
+    points = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
+    group = np.zeros(len(points), np.int64) if group is None else \
+        np.ascontiguousarray(group, np.int64)
+    near, first = np.zeros(len(X), bool), np.zeros(len(X), bool)
+    if len(points) and len(X):
+        grid = node_grid(X, reach) if grid is None else grid
+        _kernels.mark_near_nodes(points, group, X, reach, *grid, first, near)
+    return near, first
 
 
 def build_embedding(points: np.ndarray, point_body: np.ndarray, rest_position: np.ndarray,
