@@ -23,7 +23,8 @@ from phyxel.fracture.prescoring import scored_stress
 from phyxel.mechanics.ductile import exhausted_threshold, tears_at_tip
 
 __all__ = ["FractureControl", "CrackSettings", "threshold_at", "node_thresholds",
-           "fracture_stress", "crack_history", "crack_speed", "front_thresholds", "register_crack"]
+           "fracture_stress", "crack_history", "crack_speed", "front_speeds", "front_thresholds",
+           "register_crack"]
 
 
 @dataclass(frozen=True)
@@ -113,13 +114,27 @@ def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
     drawn = tears_at_tip(world, nearest)
     out[drawn] = np.minimum(out[drawn], exhausted_threshold(world.model.material_params,
                                                             nodes.material[nearest[drawn]]))
-    start = 0
-    for f in fronts:
-        settings = world.crack_settings.get(f.crack)
-        if settings is not None and np.isfinite(settings.threshold):
-            out[start:start + f.count] = settings.threshold
-        start += f.count
+    if world.crack_settings:
+        start = 0
+        for f in fronts:
+            settings = world.crack_settings.get(f.crack)
+            if settings is not None and np.isfinite(settings.threshold):
+                out[start:start + f.count] = settings.threshold
+            start += f.count
     return out
+
+
+def front_speeds(world, fronts, material: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """α and γ per front (``crack_speed``, ``crack_history``), material : (f,) the material
+    at each front (its first crack node's)."""
+    model = world.model
+    speed = np.asarray(model.crack_speed, float)[material]
+    history = np.asarray(model.propagation_history, float)[material]
+    for index, f in enumerate(fronts):
+        if f.crack in world.crack_settings:  # a painted crack's own
+            speed[index] = crack_speed(world, f.crack, int(material[index]))
+            history[index] = crack_history(world, f.crack, int(material[index]))
+    return speed, history
 
 
 def register_crack(world, crack: int, painted: int) -> None:

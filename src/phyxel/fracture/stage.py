@@ -17,9 +17,8 @@ import numpy as np
 
 from phyxel.fracture import _kernels
 from phyxel.fracture.control import (
-    crack_history,
-    crack_speed,
     fracture_stress,
+    front_speeds,
     front_thresholds,
     register_crack,
 )
@@ -123,14 +122,10 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     nearest = np.where(nearest >= 0, nearest, closest)
     base = front_thresholds(world, fronts, nearest)
     spacing = nodes.spacing[closest]
-    speeds, histories, smoothing, start = [], [], [], 0
-    for f in fronts:
-        rows = slice(start, start + f.count)
-        start += f.count
-        material = int(nodes.material[nearest[rows]][0])
-        speeds.append(crack_speed(world, f.crack, material))
-        histories.append(crack_history(world, f.crack, material))
-        smoothing.append(float(spacing[rows].mean()))
+    sizes = np.array([f.count for f in fronts], np.int64)
+    first = np.cumsum(sizes) - sizes
+    speeds, histories = front_speeds(world, fronts, nodes.material[nearest[first]])
+    smoothing = np.add.reduceat(spacing, first) / sizes  # each front's mean node spacing
     stress, guide = steer_painted(world, fronts, stress, spacing, histories)
     olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
     follow_painted(world, fronts, guide, spacing)
