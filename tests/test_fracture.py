@@ -239,3 +239,16 @@ def test_fracture_interval_keeps_a_rayleigh_speed_crack_within_the_step_cap():
     k = model.fracture_interval
     assert k >= 1
     assert k * model.time_step * c_r <= cap < (k + 1) * model.time_step * c_r
+
+
+def test_the_two_ends_a_split_makes_do_not_merge_back():
+    """The ends a split makes carry copies of one node's direction: they move alike, and
+    rounding in their directions must not merge them again (Fig. 12's corner churn: split
+    and merged back at every step). Ends that run towards each other still merge."""
+    left = _open([[-0.3, 0, 0], [-0.2, -0.05, 0], [-0.001, 0, 0]], crack=0)
+    right = _open([[0.002, 0, 0], [0.2, -0.05, 0], [0.3, 0, 0]], crack=0)
+    left.direction[-1] = [0.0, -1.0, 0.0]
+    right.direction[0] = [-1e-12, -1.0, 0.0]  # closing by rounding only
+    assert merge_ends([left, right], 0.01, lambda *a: None)[1] == 0
+    right.direction[0] = [-0.3, -1.0, 0.0]  # closing at a sixth of their speeds
+    assert merge_ends([left, right], 0.01, lambda *a: None)[1] == 1

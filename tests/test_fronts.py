@@ -206,3 +206,25 @@ def test_resampling_changes_says_exactly_which_fronts_resampling_would_change():
         same = out.count == front.count and np.array_equal(out.nodes, front.nodes)
         assert change == (not same)
     assert 0 < changes.sum() < len(fronts)
+
+
+def test_a_node_moving_along_its_front_does_not_move():
+    """A node advances the crack only across its front: γ = 1 keeps a node's direction for
+    good, and where the front has come to lie along that direction (two fronts of Fig. 12
+    that met at a corner of the painted zig-zag), the node would slide along the front,
+    cutting nothing. It stops; a node at angle θ to the front moves by the step times
+    sin θ, along its direction."""
+    from phyxel.fracture.propagation import STEP_CAP, propagate
+
+    z = np.linspace(-0.05, 0.05, 11)
+    nodes = np.column_stack([np.zeros(11), np.zeros(11), z])  # a straight front along z
+    stress = np.tile([0.0, 1e6, 0.0, 0.0, 0.0, 0.0], (11, 1))  # v along y: v × t along x
+    spacing = np.full(11, 0.01)
+    for theta in (0.0, 30.0, 90.0):
+        front = CrackFront(nodes.copy(), closed=False, crack=0)
+        a = np.radians(theta)
+        front.direction[:] = [np.sin(a), 0.0, np.cos(a)]  # θ from the tangent +z
+        old = propagate(front, stress, np.zeros(11), 1.0, 1.0, 1.0, spacing, 0.01)
+        step = front.nodes - old
+        expected = STEP_CAP * 0.01 * np.sin(a) * np.array([np.sin(a), 0.0, np.cos(a)])
+        np.testing.assert_allclose(step, np.tile(expected, (11, 1)), atol=1e-15)

@@ -15,7 +15,7 @@ ZIGZAG = [[-0.02, 0.06, -0.07], [0.02, 0.06, -0.035], [-0.02, 0.06, 0.0],
 """A zig-zag across the top of the bar, corners of 97°, segments 0.053 m (4 node spacings)."""
 
 
-def _pulled_bar(painted: dict) -> Scene:
+def _pulled_bar(painted: dict, size=(0.36, 0.12, 0.12), surfels: int = 4000) -> Scene:
     """A bar pulled along x by its ends; only the painted curve can break."""
     return Scene.from_dict({
         "name": "pulled_bar",
@@ -23,8 +23,8 @@ def _pulled_bar(painted: dict) -> Scene:
         "materials": {"glass": {"density": 1000.0, "young": 1.0e5, "poisson": 0.3,
                                 "damping": 0.002, "crack_speed": 10.0}},
         "bodies": [{"name": "bar", "material": "glass",
-                    "shape": {"kind": "box", "size": [0.36, 0.12, 0.12]},
-                    "resolution": 5, "surfels": 4000,
+                    "shape": {"kind": "box", "size": list(size)},
+                    "resolution": 5, "surfels": surfels,
                     "painted_cracks": [{"threshold": 1000.0, "history": 1.0, **painted}]}],
         "constraints": [
             {"kind": "moving", "body": "bar", "velocity": [-0.3, 0, 0],
@@ -128,3 +128,42 @@ def test_every_painted_plane_of_a_network_is_cut_whole_across_the_others():
         cut = gap < 0.5 * spacing
         assert cut.mean() > 0.95, (axis, offset, cut.mean(), grid[~cut][:5])
         assert np.abs(vertices[nearest[cut], axis] - offset).max() < 0.25 * spacing
+
+
+THIN = 0.05
+"""A thin slab's thickness [m]: four node spacings."""
+THIN_ZIGZAG = [[-0.02, THIN / 2, -0.11], [0.02, THIN / 2, -0.055], [-0.02, THIN / 2, 0.0],
+               [0.02, THIN / 2, 0.055], [-0.02, THIN / 2, 0.11]]
+"""A zig-zag across the whole top of the thin slab: three cracks start on it and meet."""
+
+
+@pytest.mark.slow
+def test_the_fronts_of_a_painted_zigzag_stop_once_it_is_cut_through():
+    """The merge churn of Fig. 12: on a thin slab, cracks of one painted zig-zag meet and
+    their fronts come to run along themselves (a γ = 1 front keeps its direction, and a
+    front cut through the slab lies along it). Such a front cuts nothing, but its nodes
+    used to slide on for good, out of the slab and back: its ends split off and merged
+    again, and it swept triangles at every step. Once the path is cut through, nothing
+    may change any more."""
+    sim = Simulation(_pulled_bar({"points": THIN_ZIGZAG}, (0.36, THIN, 0.24), 6000))
+    w = sim._world
+    spacing = float(sim.nodes.spacing.mean())
+    for _ in range(180):
+        sim.step()
+    events = dict(w.fracture_events.as_dict())
+    triangles = sum(len(s.triangles) for s in w.crack_surfaces)
+    vertices = _crack_vertices(sim, 0)
+    corners = np.array(THIN_ZIGZAG)[:, [0, 2]]
+    s = np.linspace(0.0, 1.0, 80)
+    path = np.concatenate([a + s[:, None] * (b - a) for a, b in zip(corners[:-1], corners[1:],
+                                                                  strict=True)])
+    path = path[np.abs(path[:, 1]) < 0.12 - spacing]
+    tree = cKDTree(vertices)
+    for y in np.linspace(-THIN / 2 + 0.002, THIN / 2 - 0.002, 5):  # cut through, edge to edge
+        gap, _ = tree.query(np.column_stack([path[:, 0], np.full(len(path), y), path[:, 1]]))
+        assert (gap < 0.5 * spacing).all(), (y, gap.max())
+    assert events["merges"] <= 8, events  # the cracks meet: a few merges, not one a step
+    for _ in range(120):
+        sim.step()
+    assert w.fracture_events.as_dict() == events
+    assert sum(len(s.triangles) for s in w.crack_surfaces) == triangles

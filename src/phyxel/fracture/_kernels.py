@@ -269,6 +269,7 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
         for c in range(3):
             centre[c] /= k
         unit = np.empty((k, 3))
+        tangent = np.empty((k, 3))
         smooth_lam = np.empty((k, 1))
         for i in range(a, b):
             # the tangent (c_{i+1} − c_{i−1}), clamped at open ends
@@ -285,6 +286,7 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             dx = v[i, 1] * tz - v[i, 2] * ty
             dy = v[i, 2] * tx - v[i, 0] * tz
             dz = v[i, 0] * ty - v[i, 1] * tx
+            tangent[i - a, 0], tangent[i - a, 1], tangent[i - a, 2] = tx, ty, tz
             if _norm3(direction[i, 0], direction[i, 1], direction[i, 2]) > 0.0:
                 ax, ay, az = direction[i, 0], direction[i, 1], direction[i, 2]
             else:  # a new loop grows outwards
@@ -296,6 +298,11 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             smooth_lam[i - a, 0] = lam[i]
         smooth_rows(smooth_lam, closed[f], passes)
         smooth_rows(unit, closed[f], passes)
+        smooth_rows(tangent, closed[f], passes)  # over the same length as the direction
+        for q in range(k):
+            tn = _norm3(tangent[q, 0], tangent[q, 1], tangent[q, 2])
+            for c in range(3):
+                tangent[q, c] = tangent[q, c] / tn if tn > 0.0 else 0.0
         any_active = False
         for i in range(a, b):
             out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
@@ -320,9 +327,14 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
                     ux, uy, uz = 0.0, 0.0, 0.0
             rate = speed[f] * max(smooth_lam[q, 0], 0.0)
             dx, dy, dz = ux * rate, uy * rate, uz * rate
+            # a node advances the crack only across the front: moving along the front's
+            # tangent t it cuts nothing. It keeps its direction, its (capped) step times the
+            # sine of the angle to t: a node running along its front stops
+            along = ux * tangent[q, 0] + uy * tangent[q, 1] + uz * tangent[q, 2]
+            across = np.sqrt(max(0.0, 1.0 - along * along))
             sx, sy, sz = dx * dt, dy * dt, dz * dt
             length = _norm3(sx, sy, sz)
-            scale = min(1.0, cap * spacing[i] / max(length, 1e-300))
+            scale = across * min(1.0, cap * spacing[i] / max(length, 1e-300))
             sx, sy, sz = sx * scale, sy * scale, sz * scale
             if not out_active[i]:
                 sx, sy, sz = 0.0, 0.0, 0.0

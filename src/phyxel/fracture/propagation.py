@@ -104,7 +104,10 @@ def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.nd
     front over ``smoothing`` (passes of (¼, ½, ¼), a Gaussian of variance passes/2 node
     gaps²); nodes with λ below the threshold arrest; the others move by Δt α λ ū, ū the
     history blend of d̂ and the last direction (``blend_directions``), capped at
-    STEP_CAP local node spacings."""
+    STEP_CAP local node spacings, and times sin θ, θ the angle between ū and the front's
+    tangent (smoothed as d̂): a node advances the crack only across its front, and one
+    that runs along it (γ = 1 keeps a direction for good, while the front may turn to lie
+    along it) stops instead of sliding on. ū itself is kept as the last direction."""
     if not fronts:
         return []
     sizes = np.array([f.count for f in fronts], np.int64)

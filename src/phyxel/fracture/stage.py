@@ -133,8 +133,13 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     stress, guide = steer_painted(world, fronts, stress, spacing, histories)
     olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
     follow_painted(world, fronts, guide, spacing)
-    kept = [f for f in fronts if not f.active.any()]  # arrested fronts stay as they are
-    moving = [(f, o) for f, o in zip(fronts, olds, strict=True) if f.active.any()]
+    # arrested fronts stay as they are; so do fronts whose nodes did not move (a front
+    # whose nodes run along it does not advance: propagate_all), else their end nodes,
+    # swept to beyond the boundary (_set_targets), would add triangles at every step
+    still = [not f.active.any() or not _moved(f, o, 1e-4 * _radius(world, f))
+             for f, o in zip(fronts, olds, strict=True)]
+    kept = [f for f, s in zip(fronts, still, strict=True) if s]
+    moving = [(f, o) for f, o, s in zip(fronts, olds, still, strict=True) if not s]
     if not moving:
         return
     fronts, olds = [f for f, _ in moving], [o for _, o in moving]
@@ -177,6 +182,11 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         for f in world.fronts:
             work.points.append(f.nodes)
     _set_fronts(world)
+
+
+def _moved(front: CrackFront, old: np.ndarray, tolerance: float) -> bool:
+    """Whether some node of ``front`` moved more than ``tolerance`` [m] from ``old``."""
+    return bool((np.linalg.norm(front.nodes - old, axis=1) > tolerance).any())
 
 
 def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

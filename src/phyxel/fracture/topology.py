@@ -67,14 +67,24 @@ def closing_triangles(front: CrackFront) -> np.ndarray:
     return np.stack([np.broadcast_to(centre, nodes.shape), nodes, ring], axis=1)
 
 
+APPROACH = 0.1
+"""End nodes approach each other when their distance shrinks at more than this fraction of
+their speeds (|v_a| + |v_b|)."""
+
+
 def _approaching(a: CrackFront, a_end: int, b: CrackFront, b_end: int) -> bool:
     """End nodes that move towards each other merge; ends that just split apart from one
-    surface point move away from each other, and arrested ones stay apart."""
+    surface point move away from each other, and arrested ones stay apart. So do two ends
+    that move alike: the two ends a split makes carry copies of one node's direction, and
+    rounding alone must not merge them back (they would split again at the next step)."""
     ia = 0 if a_end == 0 else a.count - 1
     ib = 0 if b_end == 0 else b.count - 1
     va = a.direction[ia] if a.active[ia] else np.zeros(3)
     vb = b.direction[ib] if b.active[ib] else np.zeros(3)
-    return float(np.dot(vb - va, b.nodes[ib] - a.nodes[ia])) < 0.0
+    gap = b.nodes[ib] - a.nodes[ia]
+    closing = -float(np.dot(vb - va, gap))
+    return closing > APPROACH * float(np.linalg.norm(va) + np.linalg.norm(vb)) * \
+        float(np.linalg.norm(gap))
 
 
 def _oriented(front: CrackFront, end: int, first: bool) -> CrackFront:
