@@ -138,6 +138,9 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     # swept to beyond the boundary (_set_targets), would add triangles at every step
     still = [not f.active.any() or not _moved(f, o, 1e-4 * _radius(world, f))
              for f, o in zip(fronts, olds, strict=True)]
+    for f, o, s in zip(fronts, olds, still, strict=True):
+        if s:
+            f.nodes = o  # not even a sub-tolerance drift, which would add up unswept
     kept = [f for f, s in zip(fronts, still, strict=True) if s]
     moving = [(f, o) for f, o, s in zip(fronts, olds, still, strict=True) if not s]
     if not moving:
