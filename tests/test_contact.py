@@ -531,6 +531,9 @@ def test_kept_surface_planes_equal_planes_computed_afresh_while_a_plate_shatters
     monkeypatch.setattr(simulation, "contact_stage", checking)
     scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "plate_drop.toml")
     sim = Simulation(scene)
-    sim.advance(2.0 / scene.simulation.fps)
+    for _ in range(8):  # the plate breaks apart within its first frames after impact
+        sim.advance(1.0 / scene.simulation.fps)
+        if len(checked) > 20 and sim.fragments().max() > 0:
+            break
     assert len(checked) > 20 and sim.fragments().max() > 0
     assert max(checked) == 0
