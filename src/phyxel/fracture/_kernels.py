@@ -297,9 +297,20 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
                 centre[c] += nodes[i, c]
         for c in range(3):
             centre[c] /= k
+        # λ first: a front none of whose nodes reaches its threshold stays as it is, and
+        # needs neither its directions nor its tangents (most fronts, once they arrest)
+        smooth_lam = np.empty((k, 1))
+        for i in range(a, b):
+            smooth_lam[i - a, 0] = lam[i]
+        smooth_rows(smooth_lam, closed[f], passes)
+        any_active = False
+        for i in range(a, b):
+            out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
+            any_active = any_active or out_active[i]
+        if not any_active:
+            continue
         unit = np.empty((k, 3))
         tangent = np.empty((k, 3))
-        smooth_lam = np.empty((k, 1))
         for i in range(a, b):
             # the tangent (c_{i+1} − c_{i−1}), clamped at open ends
             nxt = i + 1 if i + 1 < b else (a if closed[f] else i)
@@ -324,20 +335,12 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             if dx * ax + dy * ay + dz * az < 0.0:
                 dx, dy, dz = -dx, -dy, -dz
             unit[i - a, 0], unit[i - a, 1], unit[i - a, 2] = dx, dy, dz
-            smooth_lam[i - a, 0] = lam[i]
-        smooth_rows(smooth_lam, closed[f], passes)
         smooth_rows(unit, closed[f], passes)
         smooth_rows(tangent, closed[f], passes)  # over the same length as the direction
         for q in range(k):
             tn = _norm3(tangent[q, 0], tangent[q, 1], tangent[q, 2])
             for c in range(3):
                 tangent[q, c] = tangent[q, c] / tn if tn > 0.0 else 0.0
-        any_active = False
-        for i in range(a, b):
-            out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
-            any_active = any_active or out_active[i]
-        if not any_active:
-            continue
         for i in range(a, b):
             q = i - a
             un = _norm3(unit[q, 0], unit[q, 1], unit[q, 2])
