@@ -45,9 +45,12 @@ def penny_bar():
               "start_mass": sim.nodes.mass.sum()}
     w = sim._world
     after = None
+    states["lag"], states["off_surface"], states["lagging"] = 0.0, 0.0, 0
     for frame in range(sim.model.frames):
         for _ in range(sim.model.substeps):
             sim.step()
+            if w.fronts:
+                _record_lag(w, states)
             if "partial" not in states and w.fronts and not w.fronts[0].closed:
                 nbr = sim.neighborhood
                 states["partial"] = ((nbr.transparency_weight > 0)
@@ -60,6 +63,37 @@ def penny_bar():
     sim.advance(0.0)  # a read: the surfel embeddings follow the cracks (they are deferred)
     states["sim"] = sim
     return states
+
+
+def _record_lag(world, states) -> None:
+    """After a step: how far the fronts' nodes are from where their swept surface ends
+    (``CrackFront.base``), and how far those ends are from the crack's triangles, in
+    snapping distances d."""
+    from phyxel.fracture.stage import all_cracks
+    d = float(world.model.crack_spacing[0])
+    base = np.concatenate([f.base for f in world.fronts])
+    lag = np.linalg.norm(np.concatenate([f.nodes for f in world.fronts]) - base, axis=1)
+    states["lag"] = max(states["lag"], float(lag.max()) / d)
+    states["lagging"] += int((lag > 1e-9 * d).sum())
+    if states["lagging"]:  # points along the polylines where the surfaces end
+        points = [f.base[:-1] + u * np.diff(f.base, axis=0) for f in world.fronts
+                  for u in (0.0, 0.25, 0.5, 0.75)]
+        points += [f.base[-1:] + u * (f.base[:1] - f.base[-1:]) for f in world.fronts
+                   if f.closed for u in (0.0, 0.25, 0.5, 0.75)]
+        _, _, distance = all_cracks(world).closest(np.concatenate(points), d)
+        states["off_surface"] = max(states["off_surface"], float(distance.max()) / d)
+
+
+def test_a_slow_front_sweeps_its_surface_only_once_it_has_moved_away_from_it(penny_bar):
+    """A front's surface catches up with its nodes once one has moved SWEEP_LAG snapping
+    distances from where it ends (sweeping every step, a slow front left slivers); so the
+    surface lags by less than that plus a step (a step is capped at a quarter spacing, about
+    0.75 d), and where it ends (the polyline of the nodes' bases) lies on its triangles."""
+    from phyxel.fracture.propagation import STEP_CAP
+    from phyxel.fracture.stage import SWEEP_LAG
+    assert penny_bar["lagging"] > 0  # the slow front did lag
+    assert penny_bar["lag"] < SWEEP_LAG + 3 * STEP_CAP
+    assert penny_bar["off_surface"] < 1e-9
 
 
 def test_an_interior_crack_becomes_a_surface_crack_by_splitting(penny_bar):

@@ -27,7 +27,10 @@ class CrackFront:
     active : (k,) bool, False where the node has arrested or left the solid;
     travel : (k,) float64 distance moved since the node last emitted surfels [m];
     ends : (2,) int64 what the first and last node of an open front lie on: −1 the body's
-    boundary, c ≥ 0 the surface of crack c (§3.1)."""
+    boundary, c ≥ 0 the surface of crack c (§3.1);
+    base : (k, 3) float64 where the crack's swept surface ends, node by node: the nodes'
+    positions at the front's last sweep (a new or restructured front: its nodes). A slow
+    front is swept once its nodes have moved far enough from it (``fracture.stage``)."""
 
     nodes: np.ndarray
     closed: bool
@@ -36,6 +39,7 @@ class CrackFront:
     active: np.ndarray = field(default=None)  # type: ignore[assignment]
     travel: np.ndarray = field(default=None)  # type: ignore[assignment]
     ends: np.ndarray = field(default=None)  # type: ignore[assignment]
+    base: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self):
         self.nodes = np.asarray(self.nodes, float).reshape(-1, 3)
@@ -48,6 +52,8 @@ class CrackFront:
             self.travel = np.zeros(k)
         self.ends = np.full(2, -1, np.int64) if self.ends is None else \
             np.asarray(self.ends, np.int64)
+        self.base = self.nodes.copy() if self.base is None else \
+            np.asarray(self.base, float).reshape(-1, 3)
 
     @property
     def count(self) -> int:
@@ -126,9 +132,10 @@ def resample_front(front: CrackFront, spacing: float, passes: int = 8,
     nodes are farther apart than ``spacing`` and remove nodes whose neighbours crowd them
     (closer than spacing/3), keeping end nodes of open fronts (§3.2, Fig. 3).
 
-    The surface swept so far ends at the old polyline; the next sweep starts at the new one.
-    The triangles between the two (a fan over each spline bulge, a triangle over each removed
-    node's corner) are appended to ``patches`` so the surface stays closed."""
+    The surface swept so far ends at the front's ``base``; the next sweep starts from the new
+    front's. The triangles between the two (a fan over each spline bulge, a triangle over
+    each removed node's corner, and over its base's) are appended to ``patches`` so the
+    surface stays closed; an inserted node's base lies on the chord of its neighbours'."""
     for _ in range(passes):
         gaps = np.linalg.norm(np.diff(front.nodes, axis=0, append=front.nodes[:1]), axis=1)
         if not front.closed:
@@ -169,14 +176,16 @@ def resampling_changes(fronts: list[CrackFront], spacing: np.ndarray) -> np.ndar
 
 def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
     nodes, direction, active, travel = front.nodes, front.direction, front.active, front.travel
+    base = front.base
     k = len(nodes)
-    out_nodes, out_dir, out_active, out_travel = [], [], [], []
+    out_nodes, out_dir, out_active, out_travel, out_base = [], [], [], [], []
     edges = k if front.closed else k - 1
     for i in range(k):
         out_nodes.append(nodes[i])
         out_dir.append(direction[i])
         out_active.append(active[i])
         out_travel.append(travel[i])
+        out_base.append(base[i])
         if i >= edges:
             continue
         j = (i + 1) % k
@@ -188,6 +197,10 @@ def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFro
         p0 = nodes[(i - 1) % k] if (front.closed or i > 0) else 2 * nodes[i] - nodes[j]
         p3 = nodes[(j + 1) % k] if (front.closed or j < k - 1) else 2 * nodes[j] - nodes[i]
         bulge = [nodes[i]]
+        # where the surface of a new node ends: at the node, the fan covering its bulge,
+        # or where the surface of the edge lags (``CrackFront.base``), on the chord
+        # between its ends' bases, the sweep from there covering the strip
+        swept = (base[i] == nodes[i]).all() and (base[j] == nodes[j]).all()
         for s in range(1, pieces):
             u = s / pieces
             bulge.append(_catmull_rom(p0, nodes[i], nodes[j], p3, u))
@@ -195,11 +208,13 @@ def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFro
             out_dir.append((1 - u) * direction[i] + u * direction[j])
             out_active.append(active[i] or active[j])
             out_travel.append(np.inf)  # a new node emits surfels at once: no hole
+            out_base.append(bulge[-1] if swept else (1 - u) * base[i] + u * base[j])
         if patches is not None:  # the fan from node i over the spline bulge off the chord
             bulge.append(nodes[j])
             patches.extend([bulge[0], bulge[s], bulge[s + 1]] for s in range(1, pieces))
     return CrackFront(np.asarray(out_nodes), front.closed, front.crack, np.asarray(out_dir),
-                      np.asarray(out_active), np.asarray(out_travel), front.ends)
+                      np.asarray(out_active), np.asarray(out_travel), front.ends,
+                      np.asarray(out_base))
 
 
 def _thin(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
@@ -209,10 +224,13 @@ def _thin(front: CrackFront, spacing: float, patches: list | None) -> CrackFront
     removed = _kernels.thin_front(nodes, bool(front.closed), float(spacing), keep, corners)
     if removed == 0:
         return front
-    if patches is not None:  # the corner the chord prev → next cuts off
-        patches.extend(nodes[corners[:removed]])
+    if patches is not None:  # the corner the chord prev → next cuts off, and the same
+        patches.extend(nodes[corners[:removed]])  # corner where its surface ends
+        lagging = np.flatnonzero((front.base[corners[:removed]]
+                                  != nodes[corners[:removed]]).any(axis=(1, 2)))
+        patches.extend(front.base[corners[lagging]])
     return CrackFront(nodes[keep], front.closed, front.crack, front.direction[keep],
-                      front.active[keep], front.travel[keep], front.ends)
+                      front.active[keep], front.travel[keep], front.ends, front.base[keep])
 
 
 def _catmull_rom(p0, p1, p2, p3, u):

@@ -48,6 +48,11 @@ log = logging.getLogger(__name__)
 
 AHEAD = 0.5
 """Where the stress of a crack node is measured: this many local node spacings ahead."""
+SWEEP_LAG = 0.25
+"""A front's swept surface, and the weights of the node pairs near it, may lag this many
+snapping distances d behind its nodes: they catch up once a node has moved that far. The
+pairs across the lag, which the tip would couple at ω(|X_ij|/h + (2 d_s/h)²) with d_s ≤
+SWEEP_LAG d (about a twelfth of a node spacing), keep ω meanwhile."""
 START_RADIUS = 1.5
 """Radius of a new crack's circle of crack nodes, in surfel radii (above the snapping
 distance, so a crack started on the surface keeps an inside node)."""
@@ -147,16 +152,26 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
                      all_cracks(world), snap, gradient_step=1e-3 * float(snap.min()))
     _set_targets(world, moves, snap)
     for move, d in zip(moves, snap, strict=True):
-        if not _sweep(world, move, d, work) and not move.outside[1:-1].any():
-            kept.append(move.front)  # arrested: nothing changes, not even its end nodes
-            move.front.nodes = move.old
+        front = move.front
+        leaves = bool(move.outside[1:-1].any())
+        if not leaves and not _swept_any(move.old, move.target, front.closed, 1e-4 * d):
+            kept.append(front)  # arrested: nothing changes, not even its end nodes
+            front.nodes = move.old
             continue
-        work.points.append(move.old)
+        base, count = front.base, front.count
         ends: list = []
         pieces = split(move, ends)
-        _add_triangles(world, move.front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
+        if _sweeps(front, pieces, base, count, leaves, d):
+            work.points.append(move.old)
+            _add_triangles(world, front.crack, sweep_triangles(base, move.target, front.closed,
+                                                               tolerance=1e-4 * d), work)
+            _add_triangles(world, front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
+            for piece in pieces:
+                piece.base = piece.nodes.copy()
+        else:  # one piece, the same nodes: its surface still ends where it did, and so
+            pieces[0].base = base  # do the weights near it (their d_s) until it is swept
         if pieces:  # a loop that opens, or a front cut in several pieces, is a split
-            opened = move.front.closed and not pieces[0].closed
+            opened = front.closed and not pieces[0].closed
             world.fracture_events.splits += len(pieces) - 1 + int(opened)
         for piece in pieces:
             if contracted(piece, d):
@@ -169,7 +184,8 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             world.fracture_events.terminated += 1
     joints: list = []
     kept, merges = merge_ends(kept, float(snap.min()),
-                              lambda keep, drop: _join(world, keep, drop), joints)
+                              lambda keep, drop: _join(world, keep, drop), joints,
+                              lambda front: _settle(world, front, work))
     world.fracture_events.merges += merges
     for crack, triangles in joints:
         _add_triangles(world, crack, triangles, work)
@@ -181,6 +197,49 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         for f in world.fronts:
             work.points.append(f.nodes)
     _set_fronts(world)
+
+
+def _swept_any(old: np.ndarray, new: np.ndarray, closed: bool, tolerance: float) -> bool:
+    """Whether a front moving from ``old`` to ``new`` sweeps any triangle (an edge with a
+    node that moved more than ``tolerance`` [m], as ``sweep_triangles`` counts)."""
+    edges = len(old) if closed else len(old) - 1
+    return edges > 0 and bool((np.linalg.norm(new - old, axis=1) > tolerance).any())
+
+
+def _sweeps(front: CrackFront, pieces: list, base: np.ndarray, count: int, leaves: bool,
+            snap: float) -> bool:
+    """Whether a moved front's surface catches up with it this step: when it leaves the
+    material somewhere, when it changes (split, opened, terminated, contracting), when a
+    node is due to emit its surfels (``_adapt``: travelled a surfel radius, the snapping
+    distance), or when a node has moved SWEEP_LAG snapping distances from where the surface
+    ends. Sweeping every
+    step, a slow front left slivers: Fig. 12's fronts had swept 232k triangles of median
+    width 0.007 node spacings by frame 10, and every query near a crack scanned them."""
+    if leaves or len(pieces) != 1:
+        return True
+    piece = pieces[0]
+    if piece.count != count or piece.closed != front.closed or contracted(piece, snap) \
+            or piece.travel.max() >= snap:
+        return True
+    return bool((np.linalg.norm(piece.nodes - base, axis=1) >= SWEEP_LAG * snap).any())
+
+
+def _settle(world, front: CrackFront, work: _StepWork) -> None:
+    """Sweep the front's surface up to its nodes (from ``front.base``), its boundary end
+    nodes a little beyond the boundary as in every sweep (``_set_targets``)."""
+    d = _radius(world, front)
+    if not _swept_any(front.base, front.nodes, front.closed, 1e-4 * d):
+        return
+    target = front.nodes.copy()
+    if not front.closed and front.count >= 2:
+        rows = np.array([r for r, e in ((0, front.ends[0]), (front.count - 1, front.ends[1]))
+                         if e < 0], np.int64)
+        if len(rows):
+            geometry = world.model.bodies[_body_of(world, front)]
+            target[rows] += 0.5 * d * boundary_gradient(geometry, target[rows], 1e-3 * d)
+    _add_triangles(world, front.crack, sweep_triangles(front.base, target, front.closed,
+                                                       tolerance=1e-4 * d), work)
+    front.base = front.nodes.copy()
 
 
 def _moved(front: CrackFront, old: np.ndarray, tolerance: float) -> bool:
@@ -245,17 +304,6 @@ def _set_targets(world, moves: list, snap: np.ndarray) -> None:
             rows = at_boundary[i]
             moves[i].target[rows] += 0.5 * snap[i] * out[start:start + len(rows)]
             start += len(rows)
-
-
-def _sweep(world, move, snap: float, work: _StepWork) -> bool:
-    """The triangles the front swept this step (to ``move.target``, ``_set_targets``) join
-    its crack's surface."""
-    if move.target is None:
-        _set_targets(world, [move], np.array([snap]))
-    triangles = sweep_triangles(move.old, move.target, move.front.closed,
-                                tolerance=1e-4 * snap)
-    _add_triangles(world, move.front.crack, triangles, work)
-    return len(triangles) > 0
 
 
 def _resampled(world, front: CrackFront, work: _StepWork) -> CrackFront:
@@ -333,7 +381,9 @@ def _start_crack(world, site: Site, cracks: CrackIndex, work: _StepWork,
     world.crack_surfaces.append(CrackSurface(np.zeros((0, 3, 3)), normal=site.normal))
     move = classify([front], [centre], lambda f, g=model.bodies[body]: g, cracks,
                     np.array([spacing]), gradient_step=1e-3 * spacing)[0]
-    _sweep(world, move, spacing, work)
+    _set_targets(world, [move], np.array([spacing]))  # the fan from the centre to the ring
+    _add_triangles(world, crack, sweep_triangles(move.old, move.target, front.closed,
+                                                 tolerance=1e-4 * spacing), work)
     ends: list = []
     pieces = [p for p in split(move, ends) if not contracted(p, spacing)]
     _add_triangles(world, crack, np.asarray(ends, float).reshape(-1, 3, 3), work)

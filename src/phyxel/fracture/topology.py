@@ -98,14 +98,15 @@ def _oriented(front: CrackFront, end: int, first: bool) -> CrackFront:
 
 
 def merge_ends(fronts: list[CrackFront], snap: float, relabel,
-               patches: list | None = None) -> tuple[list[CrackFront], int]:
+               patches: list | None = None, settle=None) -> tuple[list[CrackFront], int]:
     """Merging (§3.3, Fig. 5b): two end nodes within d that approach each other are joined at
     their average position; two fronts become one, or one front closes into a loop.
     ``relabel(keep, drop)`` is told when fronts of two different cracks join (the caller
     merges their surfaces). The two triangles between each old end node, its neighbour and
     the meeting point are appended to ``patches`` (with the crack they belong to), so the
-    surface stays closed where the front was rejoined. Returns the fronts and the number
-    of merges."""
+    surface stays closed where the front was rejoined. ``settle(front)`` is told of each
+    front about to be joined (the caller sweeps its surface up to its nodes: a joined front
+    starts its surface afresh). Returns the fronts and the number of merges."""
     merges = 0
     changed = True
     while changed:
@@ -124,6 +125,10 @@ def merge_ends(fronts: list[CrackFront], snap: float, relabel,
                 continue
             if not _approaching(fa, ea, fb, eb):
                 continue
+            if settle is not None:
+                settle(fa)
+                if fb is not fa:
+                    settle(fb)
             meet = 0.5 * (fa.nodes[ia] + fb.nodes[ib])
             if patches is not None:
                 na = fa.nodes[1 if ea == 0 else fa.count - 2]
@@ -137,6 +142,7 @@ def merge_ends(fronts: list[CrackFront], snap: float, relabel,
                 fa.nodes = fa.nodes[:-1]
                 fa.direction, fa.active = fa.direction[:-1], fa.active[:-1]
                 fa.travel = fa.travel[:-1]
+                fa.base = fa.nodes.copy()  # its surface was swept up to it (stage)
                 fa.closed = True
                 fa.ends = np.full(2, -1, np.int64)
                 merged = fa
