@@ -48,15 +48,30 @@ def test_index_matches_a_fresh_crack_set_through_growth_rebuilds_and_merges(monk
         if update % 7 == 3:  # a new crack
             surfaces.append(CrackSurface(np.zeros((0, 3, 3))))
         for s in rng.choice(len(surfaces), size=2, replace=False):
-            surfaces[s].triangles = np.concatenate([surfaces[s].triangles,
-                                                    _patch(rng, int(rng.integers(1, 40)))])
+            surfaces[s].extend(_patch(rng, int(rng.integers(1, 40))))
         if update == 17:  # a merge (stage._join): crack 1's triangles become crack 0's
-            surfaces[0].triangles = np.concatenate([surfaces[0].triangles,
-                                                    surfaces[1].triangles])
+            surfaces[0].extend(surfaces[1].triangles)
             surfaces[1].triangles = np.zeros((0, 3, 3))
         index.sync(surfaces)
         _check(index, surfaces, rng)
     assert len(index) > block_scan or block_scan == 2048
+
+
+def test_a_surface_grows_in_place_and_earlier_views_keep_their_rows():
+    rng = np.random.default_rng(5)
+    surface = CrackSurface(_patch(rng, 3))
+    added = [surface.triangles.copy()]
+    views = []
+    for count in (1, 70, 5, 200, 2):
+        views.append(surface.triangles)
+        added.append(_patch(rng, count))
+        surface.extend(added[-1])
+    np.testing.assert_array_equal(surface.triangles, np.concatenate(added))
+    for view in views:  # what a reader took before an append is unchanged
+        np.testing.assert_array_equal(view, np.concatenate(added)[:len(view)])
+    surface.triangles = np.zeros((0, 3, 3))  # reassigned (a merge's dropped crack)
+    surface.extend(added[1])
+    np.testing.assert_array_equal(surface.triangles, added[1])
 
 
 def test_empty_index_has_no_candidates():

@@ -320,7 +320,7 @@ def _add_triangles(world, crack: int, triangles: np.ndarray, work: _StepWork) ->
     if len(triangles) == 0:
         return
     surface = world.crack_surfaces[crack]
-    surface.triangles = np.concatenate([surface.triangles, triangles])
+    surface.extend(triangles)
     work.triangles.append(triangles)
     work.cracks.append(np.full(len(triangles), crack, np.int32))
 
@@ -329,8 +329,7 @@ def _join(world, keep: int, drop: int) -> None:
     """Two cracks' fronts merged: crack ``drop``'s surface becomes part of crack ``keep``'s
     (its sheets stay: merged fracture faces meet at a crease, §3.3)."""
     surfaces = world.crack_surfaces
-    surfaces[keep].triangles = np.concatenate([surfaces[keep].triangles,
-                                               surfaces[drop].triangles])
+    surfaces[keep].extend(surfaces[drop].triangles)
     surfaces[drop].triangles = np.zeros((0, 3, 3))
     for cuts in (world.pair_cuts, world.surfel_cuts):  # partly cut pairs follow the new front
         cuts.crack[cuts.crack == drop] = keep

@@ -59,6 +59,21 @@ class CrackSurface:
     front_closed: bool = False
     segments: np.ndarray | None = None
     normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    _store: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def extend(self, triangles: np.ndarray) -> None:
+        """Append triangles (k, 3, 3). ``triangles`` stays a view of a buffer that grows by
+        doubling, so a crack swept a few triangles at a time costs O(new) a step, not a
+        copy of the whole surface; earlier views keep their rows (rows are only added)."""
+        new = np.asarray(triangles, float).reshape(-1, 3, 3)
+        count, more = len(self.triangles), len(new)
+        store = self._store
+        if store is None or self.triangles.base is not store or count + more > len(store):
+            store = np.empty((max(2 * (count + more), 64), 3, 3))
+            store[:count] = self.triangles
+            self._store = store
+        store[count:count + more] = new
+        self.triangles = store[:count + more]
 
     def front_segments(self) -> np.ndarray:
         """(s, 2, 3) float64 the front's segments (a single node counts as a point segment)."""
