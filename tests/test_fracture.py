@@ -103,6 +103,69 @@ def test_a_pulled_bar_ends_as_two_fragments_with_closed_surfaces(penny_bar):
                     f"a ray from inside fragment {fragment} escapes through a hole"
 
 
+def _surfel_owners(sim) -> np.ndarray:
+    """(s,) the fragment of the node that weighs most in each surfel's embedding."""
+    emb = sim._world.embedding
+    source = emb.source()
+    heaviest = np.lexsort((-emb.weight, source))
+    first = heaviest[np.searchsorted(source[heaviest], np.arange(sim.surfels.count))]
+    return sim.fragments()[emb.indices[first]]
+
+
+def _escaping_rays(sim, origins: int, directions: int, seed: int = 0) -> list:
+    """Rays from ``origins`` nodes of each fragment in ``directions`` random directions that
+    hit none of the fragment's own surfel discs (rest space): (fragment, origin, direction)."""
+    labels, owner = sim.fragments(), _surfel_owners(sim)
+    surfels, X = sim._world.surfels, sim.nodes.rest_position
+    rng = np.random.default_rng(seed)
+    escapes = []
+    for fragment in range(labels.max() + 1):
+        mine = owner == fragment
+        c, n, r = surfels.rest_position[mine], surfels.rest_normal[mine], surfels.radius[mine]
+        for origin in X[rng.choice(np.flatnonzero(labels == fragment), origins, replace=False)]:
+            d = rng.normal(size=(directions, 3))
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            denom = d @ n.T
+            t = np.einsum("ij,ij->i", c - origin, n)[None] / np.where(denom == 0, 1e-300, denom)
+            hit = origin + t[..., None] * d[:, None]
+            inside_disc = np.linalg.norm(hit - c, axis=2) <= r
+            escapes += [(fragment, origin, d[k])
+                        for k in np.flatnonzero(~np.any((t > 0) & inside_disc, axis=1))]
+    return escapes
+
+
+def _exit_point(sim, fragment: int, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Where a ray from inside ``fragment`` leaves it (rest space): the first point, in steps
+    of 0.1 mm, outside the body or nearer a node of another fragment."""
+    from scipy.spatial import cKDTree
+
+    points = origin + np.arange(0.0, 0.5, 1e-4)[:, None] * direction
+    _, nearest = cKDTree(sim.nodes.rest_position).query(points)
+    left = (sim.model.bodies[0].signed_distance(points) > 0) | \
+        (sim.fragments()[nearest] != fragment)
+    return points[np.argmax(left)]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 3: the fracture faces are open at their seam "
+                   "with the outer surface")
+def test_no_ray_escapes_a_fragment_where_its_fracture_face_meets_the_outer_surface(penny_bar):
+    """Issue 3: the fracture faces are closed up to the outer boundary. 16,000 rays per
+    fragment (40 nodes x 400 directions): none leaves through the crack or its seam with the
+    outer surface (within two surfel radii of a fracture surfel). The outer boundary alone
+    leaks about one ray in 10^4 at the box's edges (its own sampling, before any crack):
+    those are counted, and bounded loosely."""
+    sim = penny_bar["sim"]
+    surfels = sim._world.surfels
+    fracture = surfels.rest_position[surfels.kind == 1]
+    spacing = float(sim.model.crack_spacing[0])
+    escapes = _escaping_rays(sim, 40, 400)
+    exits = [_exit_point(sim, f, o, d) for f, o, d in escapes]
+    seam = [p for p in exits if np.linalg.norm(fracture - p, axis=1).min() < 2 * spacing]
+    assert not seam, f"{len(seam)} of {len(escapes)} escaping rays leave at the crack: " \
+        f"{np.round(seam, 4).tolist()}"
+    assert len(escapes) <= 10, f"{len(escapes)} of 32,000 rays escape the outer boundary"
+
+
 def test_pairs_across_the_finished_crack_are_cut_and_were_partly_weighted_near_the_front(
         penny_bar):
     assert penny_bar["partial"] > 0  # while the front ran, pairs near it were partly coupled
