@@ -146,8 +146,6 @@ def _exit_point(sim, fragment: int, origin: np.ndarray, direction: np.ndarray) -
     return points[np.argmax(left)]
 
 
-@pytest.mark.xfail(strict=True, reason="issue 3: the fracture faces are open at their seam "
-                   "with the outer surface")
 def test_no_ray_escapes_a_fragment_where_its_fracture_face_meets_the_outer_surface(penny_bar):
     """Issue 3: the fracture faces are closed up to the outer boundary. 16,000 rays per
     fragment (40 nodes x 400 directions): none leaves through the crack or its seam with the

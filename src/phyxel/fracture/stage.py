@@ -37,7 +37,7 @@ from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface, set_crack_fronts
 from phyxel.fracture.surfel_cuts import near_nodes
-from phyxel.fracture.surfels import emit_surfels
+from phyxel.fracture.surfels import LastPairs, emit_surfels, last_pairs
 from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
 from phyxel.mls.transparency import cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
@@ -74,6 +74,8 @@ class _StepWork:
     triangles: list[np.ndarray] = field(default_factory=list)
     cracks: list[np.ndarray] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
+    last: list[LastPairs] = field(default_factory=list)
+    """The last surfel pairs of crack nodes that left their fronts (``_leaving``)."""
 
     def swept(self, world) -> CrackSet:
         """This step's triangles, with every crack's current fronts."""
@@ -152,8 +154,10 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             move.front.nodes = move.old
             continue
         work.points.append(move.old)
+        leaving = _leaving(move, d)
         ends: list = []
         pieces = split(move, ends)
+        work.last.append(leaving)
         _add_triangles(world, move.front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
         if pieces:  # a loop that opens, or a front cut in several pieces, is a split
             opened = move.front.closed and not pieces[0].closed
@@ -161,6 +165,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         for piece in pieces:
             if contracted(piece, d):
                 world.fracture_events.terminated += 1
+                work.last.append(last_pairs(piece, np.arange(piece.count), piece.nodes, d))
                 _add_triangles(world, piece.crack, closing_triangles(piece), work)
                 work.points.append(piece.nodes)
             else:
@@ -181,6 +186,32 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         for f in world.fronts:
             work.points.append(f.nodes)
     _set_fronts(world)
+
+
+def _leaving(move, radius: float) -> LastPairs:
+    """The last surfel pairs of the nodes of ``move`` that leave its front in this step's
+    split (Pauly et al. 2005, §3.3, Fig. 5a), where they reached the surface: every node that
+    reached a surface (a new end node or a discarded one) and every end node that the split
+    discards. Fracture sheets are sampled when a node has travelled a surfel radius (§3.2),
+    so a node that stops short of that leaves the strip it swept since its last pair open:
+    where the front runs into the boundary, beside the outer surfels that straddle the
+    crack and follow the other piece. (Measured on the pulled penny bar: 9 of 32,000 rays
+    from inside a fragment escaped there, within 4 mm of the seam.) A node that becomes an
+    end node has its pair now and starts travelling afresh."""
+    front = move.front
+    k = front.count
+    reached = move.outside.copy()
+    dropped = np.zeros(k, bool)
+    if not front.closed and k >= 2:
+        reached[[0, k - 1]] = False  # end nodes ride on their surface: they reach nothing
+        inside = ~move.outside
+        inside[[0, k - 1]] = False
+        dropped[0], dropped[k - 1] = not inside[1], not inside[k - 2]
+    rows = np.flatnonzero(reached | dropped)
+    points = np.where(move.outside[rows, None], move.surface_point[rows], move.new[rows])
+    out = last_pairs(front, rows, points, radius)
+    front.travel[reached] = 0.0
+    return out
 
 
 def _moved(front: CrackFront, old: np.ndarray, tolerance: float) -> bool:
@@ -405,4 +436,5 @@ def _adapt(world, work: _StepWork) -> None:
     emitting = [(f, r) for f, r in zip(world.fronts, radii, strict=True)
                 if f.count and f.travel.max() >= r]
     emit_surfels(world, [f for f, _ in emitting], [r for _, r in emitting],
-                 [world.crack_surfaces[f.crack].normal for f, _ in emitting])
+                 [world.crack_surfaces[f.crack].normal for f, _ in emitting],
+                 LastPairs.concatenate(work.last))

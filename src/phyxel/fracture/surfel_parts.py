@@ -11,15 +11,22 @@ effect.
 
 So once the cracks changed, a surfel with weight on several parts keeps only the part that
 holds most of its raw weight, and a surfel with no visible node at all follows its nearest
-node alone: it belongs to the edge of that node's piece.
+node alone: it belongs to the edge of that node's piece. For a fracture surfel that is the
+nearest node on its own side, behind its face (``surfels.own_side``): the pairs a front
+leaves where it meets the outer surface lie on the crack's edge, where the swept triangles
+fold, and may see no node at all; the nearest node regardless of side put half of them on
+the piece across the crack (22 of 1,620 fracture surfels of the pulled penny bar), facing
+into it, and left the seam of the other piece open.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from phyxel.fracture.surfels import own_side, visibility_points
 from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.transparency import _sub_csr, normalise
+from phyxel.state import SHEET_FRACTURE
 
 __all__ = ["follow_one_part"]
 
@@ -48,13 +55,25 @@ def follow_one_part(world) -> np.ndarray:
         drop = (embedding.raw[pairs] > 0.0) & (labels[embedding.indices[pairs]] != best[rows])
         embedding.raw[pairs[drop]] = 0.0
         normalise(embedding, mixed)
-    # surfels that see no node: their nearest node alone (by rest distance)
+    # surfels that see no node: their nearest node alone (by rest distance), for a fracture
+    # surfel the nearest on its own side (if any)
     blind = np.flatnonzero((parts_per_surfel == 0) & (np.diff(embedding.offsets) > 0))
     if len(blind):
+        surfels = world.surfels
         sub_offsets, pairs = _sub_csr(embedding.offsets, blind)
         rows = np.repeat(blind, np.diff(sub_offsets))
-        distance = np.linalg.norm(world.nodes.rest_position[embedding.indices[pairs]]
-                                  - world.surfels.rest_position[rows], axis=1)
+        node = world.nodes.rest_position[embedding.indices[pairs]]
+        distance = np.linalg.norm(node - surfels.rest_position[rows], axis=1)
+        fracture = surfels.kind[blind] == SHEET_FRACTURE
+        if fracture.any():
+            probe = visibility_points(surfels, blind)[np.repeat(np.arange(len(blind)),
+                                                                np.diff(sub_offsets))]
+            across = ~own_side(node - probe, surfels.rest_normal[rows])
+            across &= np.repeat(fracture, np.diff(sub_offsets))
+            # the other side only where a surfel has no node on its own
+            own = np.add.reduceat((~across).astype(np.int64), sub_offsets[:-1]) > 0
+            distance = np.where(across & np.repeat(own, np.diff(sub_offsets)), np.inf,
+                                distance)
         by_distance = np.lexsort((distance, rows))  # per surfel, nearest node first
         single = np.zeros(len(pairs))
         single[by_distance[np.flatnonzero(np.diff(rows[by_distance], prepend=-1))]] = 1.0

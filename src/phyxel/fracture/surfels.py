@@ -11,6 +11,8 @@ its face (its visibility point is offset a hair against its normal). The + surfe
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from phyxel.fracture.front import CrackFront
@@ -18,7 +20,8 @@ from phyxel.mls.embedding import append_embedding, build_embedding
 from phyxel.mls.transparency import normalise, visible_from_anchor
 from phyxel.state import SHEET_FRACTURE
 
-__all__ = ["SIDE_OFFSET", "emit_surfels", "own_side", "visibility_points"]
+__all__ = ["SIDE_OFFSET", "LastPairs", "emit_surfels", "last_pairs", "own_side",
+           "visibility_points"]
 
 SIDE_OFFSET = 1e-3
 """Offset of a fracture surfel's visibility point against its normal, in surfel radii."""
@@ -56,31 +59,79 @@ def _flat_tangents(fronts: list[CrackFront]) -> np.ndarray:
     return np.divide(t, norm, out=np.zeros_like(t), where=norm > 0)
 
 
-def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> int:
+@dataclass
+class LastPairs:
+    """Crack nodes that leave their front this step (they reached a surface, or their front
+    ended) and have travelled since their last pair: each leaves a last pair where it
+    stopped, so the sheets reach the surface the front ran into (see ``last_pairs``).
+
+    points : (m, 3) float64 rest positions [m]; tangents, directions : (m, 3) float64 the
+    front's tangent and last propagation direction there; radius : (m,) float64 [m];
+    crack : (m,) int64 the crack."""
+
+    points: np.ndarray
+    tangents: np.ndarray
+    directions: np.ndarray
+    radius: np.ndarray
+    crack: np.ndarray
+
+    @staticmethod
+    def concatenate(parts: list[LastPairs]) -> LastPairs:
+        fields = ("points", "tangents", "directions", "radius", "crack")
+        if not parts:
+            return LastPairs(*(np.zeros((0, 3)),) * 3, np.zeros(0), np.zeros(0, np.int64))
+        return LastPairs(*(np.concatenate([getattr(p, name) for p in parts])
+                           for name in fields))
+
+
+def last_pairs(front: CrackFront, rows: np.ndarray, points: np.ndarray,
+               radius: float) -> LastPairs:
+    """The last pairs of ``front``'s nodes ``rows`` (k,) at ``points`` (k, 3) [m], those that
+    travelled since their last pair (the others have one there already)."""
+    rows = np.asarray(rows, np.int64)
+    keep = front.travel[rows] > 0.0
+    rows, points = rows[keep], np.asarray(points, float).reshape(-1, 3)[keep]
+    return LastPairs(points, _flat_tangents([front])[rows], front.direction[rows],
+                     np.full(len(rows), radius), np.full(len(rows), front.crack, np.int64))
+
+
+def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals,
+                 last: LastPairs | None = None) -> int:
     """Emit surfel pairs at the crack nodes that travelled at least their front's surfel
-    radius [m] since their last pair; the normals are the front's local plane normal t × d,
-    oriented along the crack's reference normal for the + sheet. All fronts are appended in
-    one go. Returns the number of surfels added."""
-    if not fronts:
+    radius [m] since their last pair, and the ``last`` pairs of nodes that left their
+    fronts; the normals are the front's local plane normal t × d, oriented along the
+    crack's reference normal for the + sheet. All are appended in one go. Returns the
+    number of surfels added."""
+    last = LastPairs.concatenate([]) if last is None else last
+    if not fronts and not len(last.points):
         return 0
     sizes = np.array([f.count for f in fronts], np.int64)
     radius_of = np.repeat(np.asarray(radii, float), sizes)
-    travel = np.concatenate([f.travel for f in fronts])
+    travel = np.concatenate([f.travel for f in fronts] or [np.zeros(0)])
     emit = travel >= radius_of
-    if not emit.any():
+    if not emit.any() and not len(last.points):
         return 0
     owner = np.repeat(np.arange(len(fronts)), sizes)[emit]
-    direction = np.concatenate([f.direction for f in fronts])[emit]
-    reference = np.asarray(reference_normals, float).reshape(-1, 3)[owner]
-    normal = np.cross(_flat_tangents(fronts)[emit], direction)
+    crack = np.concatenate([np.array([f.crack for f in fronts], np.int64)[owner], last.crack])
+    direction = np.concatenate([f.direction for f in fronts] or [np.zeros((0, 3))])[emit]
+    direction = np.concatenate([direction, last.directions])
+    tangent = np.concatenate([_flat_tangents(fronts)[emit] if fronts else np.zeros((0, 3)),
+                              last.tangents])
+    reference = np.concatenate([np.asarray(reference_normals, float).reshape(-1, 3)[owner],
+                                np.array([world.crack_surfaces[c].normal for c in last.crack],
+                                         float).reshape(-1, 3)])
+    normal = np.cross(tangent, direction)
     length = np.linalg.norm(normal, axis=1)
     flat = length < 1e-9 * np.maximum(np.linalg.norm(direction, axis=1), 1e-300)
     normal[flat] = reference[flat]
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     normal[np.einsum("ij,ij->i", normal, reference) < 0] *= -1.0
-    points = np.concatenate([f.nodes for f in fronts])[emit]
-    sheet = np.array([world.crack_sheets[f.crack] for f in fronts], np.int64)[owner]
-    body = np.array([world.sheets[world.crack_sheets[f.crack]].body for f in fronts])[owner]
+    points = np.concatenate([np.concatenate([f.nodes for f in fronts] or [np.zeros((0, 3))])[emit],
+                             last.points])
+    sheet = np.array([world.crack_sheets[c] for c in crack], np.int64).reshape(-1)
+    body = np.array([world.sheets[s].body for s in sheet], np.int64).reshape(-1)
+    radius = np.concatenate([radius_of[emit], last.radius])
+    owner = np.concatenate([owner, np.full(len(last.points), len(fronts))])
     start = 0
     for f, k in zip(fronts, sizes, strict=True):
         f.travel = np.where(emit[start:start + k], 0.0, f.travel)
@@ -92,7 +143,7 @@ def emit_surfels(world, fronts: list[CrackFront], radii, reference_normals) -> i
     normals = np.concatenate([normal, -normal])[order]
     sheets = np.concatenate([sheet, sheet + 1])[order]
     bodies = np.concatenate([body, body])[order]
-    radius = np.concatenate([radius_of[emit], radius_of[emit]])[order]
+    radius = np.concatenate([radius, radius])[order]
     count = len(positions)
     rows = world.surfels.append(rest_position=positions, rest_normal=normals, radius=radius,
                                 sheet=sheets, kind=np.full(count, SHEET_FRACTURE), body=bodies)
