@@ -178,6 +178,7 @@ class Surfels(_Columns):
         "sheet": ((), np.int32),
         "kind": ((), np.int8),
         "body": ((), np.int32),
+        "split": ((), np.int8),
     }
 
     rest_position = _column("rest_position", "(k, 3) float64, rest positions [m]")
@@ -186,3 +187,5 @@ class Surfels(_Columns):
     sheet = _column("sheet", "(k,) int32, sheet index")
     kind = _column("kind", "(k,) int8, 0 boundary, 1 fracture")
     body = _column("body", "(k,) int32, body index")
+    split = _column("split", "(k,) int8, 1 for an outer surfel cut by a crack and for its "
+                    "copy across it (``fracture.surfel_split``); each is split once")

@@ -24,6 +24,7 @@ import numpy as np
 
 from phyxel.fracture.surface import CrackSet
 from phyxel.fracture.surfel_parts import follow_one_part
+from phyxel.fracture.surfel_split import split_cut_surfels
 from phyxel.fracture.surfels import visibility_points
 from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.embedding import nodes_near
@@ -100,8 +101,11 @@ def _unique_cells(keys: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.n
 def settle_surfel_cuts(world) -> None:
     """Cut the surfel embeddings by the triangles swept since the last call (a no-op when the
     cracks did not change): every surfel embedded in a node within reach of one is tested,
-    and the partly cut surfel pairs follow the fronts; then every surfel follows one part
-    (``surfel_parts``)."""
+    and the partly cut surfel pairs follow the fronts; outer surfels whose disc a new
+    triangle cuts get a copy across the crack (``surfel_split``); then every surfel follows
+    one part (``surfel_parts``)."""
+    from phyxel.fracture.stage import all_cracks  # the stage builds on the cuts
+
     pending = world.pending_cuts
     if not pending:
         return
@@ -111,7 +115,8 @@ def settle_surfel_cuts(world) -> None:
     tested = near_nodes(world, [swept.centres], swept)
     seen = np.zeros(surfels.count, bool)
     mls_kernels.rows_with_any(embedding.offsets, embedding.indices, tested, seen)
-    cut_embedding(embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
-                  nodes.support_radius, swept, only=np.flatnonzero(seen),
+    copies = split_cut_surfels(world, swept, np.flatnonzero(seen), all_cracks(world))
+    cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
+                  nodes.support_radius, swept, only=np.concatenate([np.flatnonzero(seen), copies]),
                   cuts=world.surfel_cuts)
     follow_one_part(world)
