@@ -165,7 +165,8 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         for piece in pieces:
             if contracted(piece, d):
                 world.fracture_events.terminated += 1
-                work.last.append(last_pairs(piece, np.arange(piece.count), piece.nodes, d))
+                # the point it contracted to: the last patch is sampled whatever it travelled
+                work.last.append(last_pairs(piece, np.arange(piece.count), piece.nodes, d, 0.0))
                 _add_triangles(world, piece.crack, closing_triangles(piece), work)
                 work.points.append(piece.nodes)
             else:

@@ -20,7 +20,7 @@ from phyxel.mls.embedding import append_embedding, build_embedding
 from phyxel.mls.transparency import normalise, visible_from_anchor
 from phyxel.state import SHEET_FRACTURE
 
-__all__ = ["SIDE_OFFSET", "LastPairs", "emit_surfels", "last_pairs", "own_side",
+__all__ = ["LAST_TRAVEL", "SIDE_OFFSET", "LastPairs", "emit_surfels", "last_pairs", "own_side",
            "visibility_points"]
 
 SIDE_OFFSET = 1e-3
@@ -84,12 +84,21 @@ class LastPairs:
                            for name in fields))
 
 
-def last_pairs(front: CrackFront, rows: np.ndarray, points: np.ndarray,
-               radius: float) -> LastPairs:
+LAST_TRAVEL = 0.25
+"""A node leaving its front leaves a last pair if it travelled this many surfel radii since
+its last pair: the points of its final row are then within √(1/16 + 1/4) ≈ 0.56 radii of
+the pairs before (its own, and its neighbours' at most a radius apart along the front).
+(At half a radius, 1 ray of 192,000 still left the pulled penny bar at a corner where the
+crack ended.)"""
+
+
+def last_pairs(front: CrackFront, rows: np.ndarray, points: np.ndarray, radius: float,
+               travel: float = LAST_TRAVEL) -> LastPairs:
     """The last pairs of ``front``'s nodes ``rows`` (k,) at ``points`` (k, 3) [m], those that
-    travelled since their last pair (the others have one there already)."""
+    travelled ``travel`` surfel radii (``radius`` [m]) since their last pair (any distance
+    at all with ``travel`` 0)."""
     rows = np.asarray(rows, np.int64)
-    keep = front.travel[rows] > 0.0
+    keep = (front.travel[rows] >= travel * radius) & (front.travel[rows] > 0.0)
     rows, points = rows[keep], np.asarray(points, float).reshape(-1, 3)[keep]
     return LastPairs(points, _flat_tangents([front])[rows], front.direction[rows],
                      np.full(len(rows), radius), np.full(len(rows), front.crack, np.int64))
