@@ -104,8 +104,6 @@ def settle_surfel_cuts(world) -> None:
     and the partly cut surfel pairs follow the fronts; outer surfels whose disc a new
     triangle cuts get a copy across the crack (``surfel_split``); then every surfel follows
     one part (``surfel_parts``)."""
-    from phyxel.fracture.stage import all_cracks  # the stage builds on the cuts
-
     pending = world.pending_cuts
     if not pending:
         return
@@ -115,7 +113,7 @@ def settle_surfel_cuts(world) -> None:
     tested = near_nodes(world, [swept.centres], swept)
     seen = np.zeros(surfels.count, bool)
     mls_kernels.rows_with_any(embedding.offsets, embedding.indices, tested, seen)
-    copies = split_cut_surfels(world, swept, np.flatnonzero(seen), all_cracks(world))
+    copies = split_cut_surfels(world, np.flatnonzero(seen))
     cut_embedding(world.embedding, lambda r: visibility_points(surfels, r), nodes.rest_position,
                   nodes.support_radius, swept, only=np.concatenate([np.flatnonzero(seen), copies]),
                   cuts=world.surfel_cuts)

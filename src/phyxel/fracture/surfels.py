@@ -100,6 +100,8 @@ def last_pairs(front: CrackFront, rows: np.ndarray, points: np.ndarray, radius: 
     rows = np.asarray(rows, np.int64)
     keep = (front.travel[rows] >= travel * radius) & (front.travel[rows] > 0.0)
     rows, points = rows[keep], np.asarray(points, float).reshape(-1, 3)[keep]
+    if len(rows) == 0:
+        return LastPairs.concatenate([])
     return LastPairs(points, _flat_tangents([front])[rows], front.direction[rows],
                      np.full(len(rows), radius), np.full(len(rows), front.crack, np.int64))
 
