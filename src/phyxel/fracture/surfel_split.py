@@ -27,10 +27,13 @@ from phyxel.mls.embedding import append_embedding, build_embedding
 from phyxel.mls.transparency import normalise, visible_from_anchor
 from phyxel.state import SHEET_BOUNDARY, SHEET_FRACTURE
 
-__all__ = ["BEYOND", "split_cut_surfels"]
+__all__ = ["BEYOND", "ON_SURFACE", "split_cut_surfels"]
 
 BEYOND = 0.25
 """Distance of a copy's centre beyond the crack, in surfel radii."""
+ON_SURFACE = 0.1
+"""A copy is made only if its centre and its rim lie within this many surfel radii of the
+outer surface."""
 
 
 def split_cut_surfels(world, candidates: np.ndarray) -> np.ndarray:
@@ -73,6 +76,21 @@ def split_cut_surfels(world, candidates: np.ndarray) -> np.ndarray:
     copy = surfels.rest_position[rows] + (offset[:, None] * u
                                           + BEYOND * radius[:, None] * away)
     body = surfels.body[rows]
+    # a copy across an edge of the outer surface would stick out of the solid (and grow at
+    # render time, clipped by one sheet too few, to a sail three radii wide): only copies
+    # whose centre and rim lie on the surface are made
+    side = np.cross(surfels.rest_normal[rows], away)
+    rim = copy[:, None] + radius[:, None, None] * np.stack([away, -away, side, -side], axis=1)
+    probe = np.concatenate([copy[:, None], rim], axis=1)  # (m, 5, 3)
+    on = np.zeros(len(rows), bool)
+    for b in np.unique(body):
+        mine = np.flatnonzero(body == b)
+        gap = world.model.bodies[b].signed_distance(probe[mine].reshape(-1, 3))
+        on[mine] = (np.abs(gap).reshape(-1, 5) <= ON_SURFACE * radius[mine, None]).all(axis=1)
+    rows, radius, copy, point, plane, body = (a[on] for a in (rows, radius, copy, point,
+                                                              plane, body))
+    if len(rows) == 0:
+        return np.zeros(0, np.int64)
     more = build_embedding(copy, body, nodes.rest_position, nodes.support_radius, nodes.body)
     # it sees what the nearest node on its side of the plane sees (as a new fracture
     # surfel does, ``surfels.emit_surfels``); a copy with no node there is not made
