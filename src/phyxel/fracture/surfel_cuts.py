@@ -101,9 +101,9 @@ def _unique_cells(keys: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.n
 def settle_surfel_cuts(world) -> None:
     """Cut the surfel embeddings by the triangles swept since the last call (a no-op when the
     cracks did not change): every surfel embedded in a node within reach of one is tested,
-    and the partly cut surfel pairs follow the fronts; outer surfels whose disc a new
-    triangle cuts get a copy across the crack (``surfel_split``); then every surfel follows
-    one part (``surfel_parts``)."""
+    and the partly cut surfel pairs follow the fronts; the outer surfels among them whose disc
+    a crack cuts get a copy across it (``surfel_split``); then every surfel follows one part
+    (``surfel_parts``)."""
     pending = world.pending_cuts
     if not pending:
         return
