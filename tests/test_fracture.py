@@ -8,6 +8,7 @@ import pytest
 
 from phyxel import Simulation
 from phyxel.fracture.front import CrackFront
+from phyxel.fracture.stage import SWEEP_LAG, all_cracks
 from phyxel.fracture.surface import CrackSet
 from phyxel.fracture.topology import contracted, merge_ends
 from phyxel.mls.transparency import transparent_weights
@@ -69,7 +70,6 @@ def _record_lag(world, states) -> None:
     """After a step: how far the fronts' nodes are from where their swept surface ends
     (``CrackFront.base``), and how far those ends are from the crack's triangles, in
     snapping distances d."""
-    from phyxel.fracture.stage import all_cracks
     d = float(world.model.crack_spacing[0])
     base = np.concatenate([f.base for f in world.fronts])
     lag = np.linalg.norm(np.concatenate([f.nodes for f in world.fronts]) - base, axis=1)
@@ -86,13 +86,12 @@ def _record_lag(world, states) -> None:
 
 def test_a_slow_front_sweeps_its_surface_only_once_it_has_moved_away_from_it(penny_bar):
     """A front's surface catches up with its nodes once one has moved SWEEP_LAG snapping
-    distances from where it ends (sweeping every step, a slow front left slivers); so the
-    surface lags by less than that plus a step (a step is capped at a quarter spacing, about
-    0.75 d), and where it ends (the polyline of the nodes' bases) lies on its triangles."""
-    from phyxel.fracture.propagation import STEP_CAP
-    from phyxel.fracture.stage import SWEEP_LAG
+    distances from where it ends (sweeping every step, a slow front left slivers); so after
+    a step no node is farther than that from where its surface ends, but for the bulge of a
+    node just inserted on a spline, and where the surface ends (the polyline of the nodes'
+    bases) lies on its triangles."""
     assert penny_bar["lagging"] > 0  # the slow front did lag
-    assert penny_bar["lag"] < SWEEP_LAG + 3 * STEP_CAP
+    assert penny_bar["lag"] < 1.1 * SWEEP_LAG
     assert penny_bar["off_surface"] < 1e-9
 
 
@@ -135,6 +134,72 @@ def test_a_pulled_bar_ends_as_two_fragments_with_closed_surfaces(penny_bar):
                 inside_disc = np.linalg.norm(hit - c, axis=1) <= r
                 assert np.any((t > 0) & inside_disc), \
                     f"a ray from inside fragment {fragment} escapes through a hole"
+
+
+def _surfel_owners(sim) -> np.ndarray:
+    """(s,) the fragment of the node that weighs most in each surfel's embedding."""
+    emb = sim._world.embedding
+    source = emb.source()
+    heaviest = np.lexsort((-emb.weight, source))
+    first = heaviest[np.searchsorted(source[heaviest], np.arange(sim.surfels.count))]
+    return sim.fragments()[emb.indices[first]]
+
+
+def _escaping_rays(sim, origins: int, directions: int, seed: int = 0) -> list:
+    """Rays from ``origins`` nodes of each fragment in ``directions`` random directions that
+    hit none of the fragment's own surfel discs (rest space): (fragment, origin, direction)."""
+    labels, owner = sim.fragments(), _surfel_owners(sim)
+    surfels, X = sim._world.surfels, sim.nodes.rest_position
+    rng = np.random.default_rng(seed)
+    escapes = []
+    for fragment in range(labels.max() + 1):
+        mine = owner == fragment
+        c, n, r = surfels.rest_position[mine], surfels.rest_normal[mine], surfels.radius[mine]
+        for origin in X[rng.choice(np.flatnonzero(labels == fragment), origins, replace=False)]:
+            d = rng.normal(size=(directions, 3))
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            denom = d @ n.T
+            t = np.einsum("ij,ij->i", c - origin, n)[None] / np.where(denom == 0, 1e-300, denom)
+            hit = origin + t[..., None] * d[:, None]
+            inside_disc = np.linalg.norm(hit - c, axis=2) <= r
+            escapes += [(fragment, origin, d[k])
+                        for k in np.flatnonzero(~np.any((t > 0) & inside_disc, axis=1))]
+    return escapes
+
+
+def _exit_point(sim, fragment: int, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Where a ray from inside ``fragment`` leaves it (rest space): the first point, in steps
+    of 0.1 mm, outside the body or nearer a node of another fragment."""
+    from scipy.spatial import cKDTree
+
+    points = origin + np.arange(0.0, 0.5, 1e-4)[:, None] * direction
+    _, nearest = cKDTree(sim.nodes.rest_position).query(points)
+    left = (sim.model.bodies[0].signed_distance(points) > 0) | \
+        (sim.fragments()[nearest] != fragment)
+    return points[np.argmax(left)]
+
+
+def test_no_ray_escapes_a_fragment_where_its_fracture_face_meets_the_outer_surface(penny_bar):
+    """Issue 3: the fracture faces are closed up to the outer boundary. 16,000 rays per
+    fragment (40 nodes x 400 directions): none leaves through the crack or its seam with one
+    outer face (within two surfel radii of a fracture surfel; main had 9 such of 32,000,
+    50 of 192,000 over six seeds). Left: where the crack meets a long edge of the bar (two
+    outer faces within a surfel radius), the last ~5 mm of the face's corner, where the front
+    died, snapped to both faces (4 of 192,000), and the outer boundary's own leaks at the
+    box's edges (about one ray in 10^4 before any crack): counted, bounded loosely."""
+    sim = penny_bar["sim"]
+    surfels = sim._world.surfels
+    fracture = surfels.rest_position[surfels.kind == 1]
+    spacing = float(sim.model.crack_spacing[0])
+    escapes = _escaping_rays(sim, 40, 400)
+    exits = np.array([_exit_point(sim, f, o, d) for f, o, d in escapes]).reshape(-1, 3)
+    at_crack = np.array([np.linalg.norm(fracture - p, axis=1).min() < 2 * spacing
+                         for p in exits], bool)
+    faces_near = ((np.array([0.18, 0.06, 0.06]) - np.abs(exits)) < spacing).sum(axis=1)
+    seam = exits[at_crack & (faces_near < 2)]
+    assert not len(seam), f"{len(seam)} of {len(escapes)} escaping rays leave at the crack: " \
+        f"{np.round(seam, 4).tolist()}"
+    assert len(escapes) <= 10, f"{len(escapes)} of 32,000 rays escape the outer boundary"
 
 
 def test_pairs_across_the_finished_crack_are_cut_and_were_partly_weighted_near_the_front(

@@ -228,3 +228,86 @@ def test_a_node_moving_along_its_front_does_not_move():
         step = front.nodes - old
         expected = STEP_CAP * 0.01 * np.sin(a) * np.array([np.sin(a), 0.0, np.cos(a)])
         np.testing.assert_allclose(step, np.tile(expected, (11, 1)), atol=1e-15)
+
+
+def _inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even–odd test of points (m, 2) against a closed polygon (p, 2)."""
+    x, y = points[:, 0:1], points[:, 1:2]
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    crosses = (a[:, 1] > y) != (b[:, 1] > y)
+    t = (y - a[:, 1]) / np.where(b[:, 1] == a[:, 1], 1e-300, b[:, 1] - a[:, 1])
+    return (crosses & (x < a[:, 0] + t * (b[:, 0] - a[:, 0]))).sum(axis=1) % 2 == 1
+
+
+def _covered(points: np.ndarray, triangles: np.ndarray, tolerance=1e-9) -> np.ndarray:
+    """Whether each point (m, 2) lies in one of the triangles (t, 3, ≥2) (their x, y)."""
+    a, b, c = (triangles[None, :, k, :2] for k in range(3))
+    p = points[:, None, :]
+
+    def cross(o, u, v):
+        return (u[..., 0] - o[..., 0]) * (v[..., 1] - o[..., 1]) \
+            - (u[..., 1] - o[..., 1]) * (v[..., 0] - o[..., 0])
+    d1, d2, d3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
+    negative = (d1 < -tolerance) | (d2 < -tolerance) | (d3 < -tolerance)
+    positive = (d1 > tolerance) | (d2 > tolerance) | (d3 > tolerance)
+    return (~(negative & positive)).any(axis=1)
+
+
+def test_resampling_a_lagging_front_leaves_no_gap_between_its_surface_and_its_nodes():
+    """A front whose surface ends behind it (``CrackFront.base``, the sweep lag of
+    ``fracture.stage``) is resampled: the patches and the next sweep, from the new front's
+    bases to its nodes, must cover the whole strip between where the surface ended and the
+    new front, for insertions (a square whose surface ends on a smaller square) and removals
+    (a crowded open front whose surface ends a little behind it, the removed node's base
+    behind the chord of its neighbours')."""
+    rng = np.random.default_rng(4)
+    square = np.array([[1.0, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]])
+    cases = [(CrackFront(square, True, 0, base=0.8 * square), 0.2),
+             (CrackFront(np.array([[0.0, 0, 0], [0.05, 0.02, 0], [0.1, 0, 0], [0.3, 0, 0],
+                                   [0.3, 0.3, 0]]), False, 0,
+                         base=np.array([[0.0, -0.05, 0], [0.06, -0.07, 0], [0.11, -0.05, 0],
+                                        [0.35, -0.05, 0], [0.35, 0.3, 0]])), 0.3)]
+    for front, spacing in cases:
+        patches: list = []
+        out = resample_front(front, spacing, patches=patches)
+        assert out.count != front.count and len(out.base) == out.count
+        surface = np.concatenate([np.asarray(patches, float).reshape(-1, 3, 3),
+                                  sweep_triangles(out.base, out.nodes, out.closed)])
+        points = rng.uniform(-1.1, 1.1, (20000, 2)) if front.closed else \
+            rng.uniform(-0.1, 0.4, (20000, 2))
+        if front.closed:  # the strip: inside the new front, outside the old surface
+            strip = _inside(points, out.nodes[:, :2]) & ~_inside(points, front.base[:, :2])
+        else:  # between the old surface's end and the old front, then the new front
+            strip = _inside(points, np.concatenate([front.nodes, front.base[::-1]])[:, :2])
+        assert strip.sum() > 100
+        missed = ~_covered(points[strip], surface)
+        assert not missed.any(), points[strip][missed][:5]
+
+
+def test_merging_lagging_fronts_settles_their_surfaces_first():
+    """Two open fronts whose end nodes meet are joined into one, which starts its surface at
+    its nodes: each must be settled (its surface swept up to its nodes) before; a merge of a
+    lagging front without ``settle`` is refused rather than losing the strip."""
+    import pytest
+
+    from phyxel.fracture.topology import merge_ends
+
+    def fronts():
+        a = CrackFront(np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]]), False, 0,
+                       direction=np.array([[0.0, 1, 0], [0, 1, 0], [1, 0, 0]]),
+                       base=np.array([[0.0, -0.01, 0], [0.1, -0.01, 0], [0.19, -0.01, 0]]))
+        b = CrackFront(np.array([[0.201, 0, 0], [0.3, 0, 0], [0.4, 0, 0]]), False, 1,
+                       direction=np.array([[-1.0, 0, 0], [0, 1, 0], [0, 1, 0]]))
+        return [a, b]
+
+    settled = []
+
+    def settle(front):
+        settled.append(front.crack)
+        front.base = front.nodes.copy()
+
+    merged, count = merge_ends(fronts(), 0.01, lambda keep, drop: None, [], settle)
+    assert count == 1 and sorted(settled) == [0, 1]
+    assert len(merged) == 1 and np.array_equal(merged[0].base, merged[0].nodes)
+    with pytest.raises(ValueError):
+        merge_ends(fronts(), 0.01, lambda keep, drop: None, [])

@@ -37,7 +37,7 @@ from phyxel.fracture.queries import boundary_gradient
 from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface, set_crack_fronts
 from phyxel.fracture.surfel_cuts import near_nodes
-from phyxel.fracture.surfels import emit_surfels
+from phyxel.fracture.surfels import LastPairs, emit_surfels, last_pairs
 from phyxel.fracture.topology import closing_triangles, contracted, merge_ends, split
 from phyxel.mls.transparency import cut_neighborhood
 from phyxel.state import SHEET_FRACTURE, Sheet
@@ -52,7 +52,9 @@ SWEEP_LAG = 0.25
 """A front's swept surface, and the weights of the node pairs near it, may lag this many
 snapping distances d behind its nodes: they catch up once a node has moved that far. The
 pairs across the lag, which the tip would couple at ω(|X_ij|/h + (2 d_s/h)²) with d_s ≤
-SWEEP_LAG d (about a twelfth of a node spacing), keep ω meanwhile."""
+SWEEP_LAG d (about a twelfth of a node spacing), keep ω meanwhile. Crossings of other
+fronts are found against swept triangles only, so a front that runs through the lag of
+another crack's tip meets no surface there."""
 START_RADIUS = 1.5
 """Radius of a new crack's circle of crack nodes, in surfel radii (above the snapping
 distance, so a crack started on the surface keeps an inside node)."""
@@ -79,6 +81,8 @@ class _StepWork:
     triangles: list[np.ndarray] = field(default_factory=list)
     cracks: list[np.ndarray] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
+    last: list[LastPairs] = field(default_factory=list)
+    """The last surfel pairs of crack nodes that left their fronts (``_leaving``)."""
 
     def swept(self, world) -> CrackSet:
         """This step's triangles, with every crack's current fronts."""
@@ -158,11 +162,13 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             kept.append(front)  # arrested: nothing changes, not even its end nodes
             front.nodes = move.old
             continue
-        base, count = front.base, front.count
+        base = front.base  # the split keeps the front's base and its count of nodes
+        leaving = _leaving(move, d)  # before the split drops its nodes (none: it keeps them)
         ends: list = []
         pieces = split(move, ends)
-        if _sweeps(front, pieces, base, count, leaves, d):
+        if _sweeps(front, pieces, leaves, d):
             work.points.append(move.old)
+            work.last.append(leaving)
             _add_triangles(world, front.crack, sweep_triangles(base, move.target, front.closed,
                                                                tolerance=1e-4 * d), work)
             _add_triangles(world, front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
@@ -176,6 +182,8 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
         for piece in pieces:
             if contracted(piece, d):
                 world.fracture_events.terminated += 1
+                # the point it contracted to: the last patch is sampled whatever it travelled
+                work.last.append(last_pairs(piece, np.arange(piece.count), piece.nodes, d, 0.0))
                 _add_triangles(world, piece.crack, closing_triangles(piece), work)
                 work.points.append(piece.nodes)
             else:
@@ -184,7 +192,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             world.fracture_events.terminated += 1
     joints: list = []
     kept, merges = merge_ends(kept, float(snap.min()),
-                              lambda keep, drop: _join(world, keep, drop), joints,
+                              lambda keep, drop: _join(world, keep, drop, work), joints,
                               lambda front: _settle(world, front, work))
     world.fracture_events.merges += merges
     for crack, triangles in joints:
@@ -206,22 +214,21 @@ def _swept_any(old: np.ndarray, new: np.ndarray, closed: bool, tolerance: float)
     return edges > 0 and bool((np.linalg.norm(new - old, axis=1) > tolerance).any())
 
 
-def _sweeps(front: CrackFront, pieces: list, base: np.ndarray, count: int, leaves: bool,
-            snap: float) -> bool:
+def _sweeps(front: CrackFront, pieces: list, leaves: bool, snap: float) -> bool:
     """Whether a moved front's surface catches up with it this step: when it leaves the
     material somewhere, when it changes (split, opened, terminated, contracting), when a
     node is due to emit its surfels (``_adapt``: travelled a surfel radius, the snapping
     distance), or when a node has moved SWEEP_LAG snapping distances from where the surface
-    ends. Sweeping every
-    step, a slow front left slivers: Fig. 12's fronts had swept 232k triangles of median
-    width 0.007 node spacings by frame 10, and every query near a crack scanned them."""
+    ends. Sweeping every step, a slow front left slivers: Fig. 12's fronts had swept 232k
+    triangles of median width 0.007 node spacings by frame 10, and every query near a crack
+    scanned them."""
     if leaves or len(pieces) != 1:
         return True
     piece = pieces[0]
-    if piece.count != count or piece.closed != front.closed or contracted(piece, snap) \
+    if piece.count != front.count or piece.closed != front.closed or contracted(piece, snap) \
             or piece.travel.max() >= snap:
         return True
-    return bool((np.linalg.norm(piece.nodes - base, axis=1) >= SWEEP_LAG * snap).any())
+    return bool((np.linalg.norm(piece.nodes - front.base, axis=1) >= SWEEP_LAG * snap).any())
 
 
 def _settle(world, front: CrackFront, work: _StepWork) -> None:
@@ -230,16 +237,48 @@ def _settle(world, front: CrackFront, work: _StepWork) -> None:
     d = _radius(world, front)
     if not _swept_any(front.base, front.nodes, front.closed, 1e-4 * d):
         return
-    target = front.nodes.copy()
-    if not front.closed and front.count >= 2:
-        rows = np.array([r for r, e in ((0, front.ends[0]), (front.count - 1, front.ends[1]))
-                         if e < 0], np.int64)
+    nodes, k = front.nodes, front.count
+    target = nodes.copy()
+    patches = np.zeros((0, 3, 3))
+    if not front.closed and k >= 2:
+        rows = np.array([r for r, e in ((0, front.ends[0]), (k - 1, front.ends[1])) if e < 0],
+                        np.int64)
         if len(rows):
-            geometry = world.model.bodies[_body_of(world, front)]
-            target[rows] += 0.5 * d * boundary_gradient(geometry, target[rows], 1e-3 * d)
+            target[rows] = _beyond(world.model.bodies[_body_of(world, front)], target[rows], d)
+            # beside each such end, as a split's (``topology.split``): its inner neighbour,
+            # the end node on the boundary and its target beyond it
+            inner = np.where(rows == 0, 1, k - 2)
+            patches = np.stack([nodes[inner], nodes[rows], target[rows]], axis=1)
     _add_triangles(world, front.crack, sweep_triangles(front.base, target, front.closed,
                                                        tolerance=1e-4 * d), work)
-    front.base = front.nodes.copy()
+    _add_triangles(world, front.crack, patches, work)
+    front.base = nodes.copy()
+
+
+def _leaving(move, radius: float) -> LastPairs:
+    """The last surfel pairs of the nodes of ``move`` that leave its front in this step's
+    split (Pauly et al. 2005, §3.3, Fig. 5a), where they reached the surface: every node that
+    reached a surface (a new end node or a discarded one) and every end node that the split
+    discards. Fracture sheets are sampled when a node has travelled a surfel radius (§3.2),
+    so a node that stops short of that leaves the strip it swept since its last pair open:
+    where the front runs into the boundary, beside the outer surfels that straddle the
+    crack and follow the other piece. (Measured on the pulled penny bar: 9 of 32,000 rays
+    from inside a fragment escaped there, within 4 mm of the seam.) A node that becomes an
+    end node has its pair now and starts travelling afresh."""
+    front = move.front
+    k = front.count
+    reached = move.outside.copy()
+    dropped = np.zeros(k, bool)
+    if not front.closed and k >= 2:
+        reached[[0, k - 1]] = False  # end nodes ride on their surface: they reach nothing
+        inside = ~move.outside
+        inside[[0, k - 1]] = False
+        dropped[0], dropped[k - 1] = not inside[1], not inside[k - 2]
+    rows = np.flatnonzero(reached | dropped)
+    points = np.where(move.outside[rows, None], move.surface_point[rows], move.new[rows])
+    out = last_pairs(front, rows, points, radius)
+    front.travel[reached] = 0.0
+    return out
 
 
 def _moved(front: CrackFront, old: np.ndarray, tolerance: float) -> bool:
@@ -298,12 +337,18 @@ def _set_targets(world, moves: list, snap: np.ndarray) -> None:
         out = np.empty_like(points)
         for step in np.unique(steps):
             rows = steps == step
-            out[rows] = boundary_gradient(world.model.bodies[body], points[rows], 1e-3 * step)
+            out[rows] = _beyond(world.model.bodies[body], points[rows], float(step))
         start = 0
         for i in members:
             rows = at_boundary[i]
-            moves[i].target[rows] += 0.5 * snap[i] * out[start:start + len(rows)]
+            moves[i].target[rows] = out[start:start + len(rows)]
             start += len(rows)
+
+
+def _beyond(geometry, points: np.ndarray, snap: float) -> np.ndarray:
+    """Points on the boundary moved half the snapping distance out along its outward normal:
+    where a sweep ends at the boundary, so no node pair near the surface slips past the cut."""
+    return points + 0.5 * snap * boundary_gradient(geometry, points, 1e-3 * snap)
 
 
 def _resampled(world, front: CrackFront, work: _StepWork) -> CrackFront:
@@ -325,12 +370,16 @@ def _add_triangles(world, crack: int, triangles: np.ndarray, work: _StepWork) ->
     work.cracks.append(np.full(len(triangles), crack, np.int32))
 
 
-def _join(world, keep: int, drop: int) -> None:
+def _join(world, keep: int, drop: int, work: _StepWork) -> None:
     """Two cracks' fronts merged: crack ``drop``'s surface becomes part of crack ``keep``'s
-    (its sheets stay: merged fracture faces meet at a crease, §3.3)."""
+    (its sheets stay: merged fracture faces meet at a crease, §3.3), this step's triangles
+    of ``drop`` too (they cut the pairs near the new front as partly cut ones of ``keep``;
+    a crack with no front cuts them fully)."""
     surfaces = world.crack_surfaces
     surfaces[keep].extend(surfaces[drop].triangles)
-    surfaces[drop].triangles = np.zeros((0, 3, 3))
+    surfaces[drop].clear()
+    for cracks in work.cracks:
+        cracks[cracks == drop] = keep
     for cuts in (world.pair_cuts, world.surfel_cuts):  # partly cut pairs follow the new front
         cuts.crack[cuts.crack == drop] = keep
     world.pending_cuts.rename(drop, keep)
@@ -454,4 +503,5 @@ def _adapt(world, work: _StepWork) -> None:
     emitting = [(f, r) for f, r in zip(world.fronts, radii, strict=True)
                 if f.count and f.travel.max() >= r]
     emit_surfels(world, [f for f, _ in emitting], [r for _, r in emitting],
-                 [world.crack_surfaces[f.crack].normal for f, _ in emitting])
+                 [world.crack_surfaces[f.crack].normal for f, _ in emitting],
+                 LastPairs.concatenate(work.last))

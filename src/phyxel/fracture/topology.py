@@ -105,8 +105,10 @@ def merge_ends(fronts: list[CrackFront], snap: float, relabel,
     merges their surfaces). The two triangles between each old end node, its neighbour and
     the meeting point are appended to ``patches`` (with the crack they belong to), so the
     surface stays closed where the front was rejoined. ``settle(front)`` is told of each
-    front about to be joined (the caller sweeps its surface up to its nodes: a joined front
-    starts its surface afresh). Returns the fronts and the number of merges."""
+    front about to be joined: a joined front starts its surface afresh at its nodes
+    (``CrackFront.base``), so the caller sweeps a lagging front's surface up to them first;
+    without ``settle`` every front must have no lag. Returns the fronts and the number of
+    merges."""
     merges = 0
     changed = True
     while changed:
@@ -125,10 +127,11 @@ def merge_ends(fronts: list[CrackFront], snap: float, relabel,
                 continue
             if not _approaching(fa, ea, fb, eb):
                 continue
-            if settle is not None:
-                settle(fa)
-                if fb is not fa:
-                    settle(fb)
+            for f in (fa, fb):
+                if settle is not None:
+                    settle(f)
+                elif not np.array_equal(f.base, f.nodes):
+                    raise ValueError("merge_ends: a lagging front needs settle")
             meet = 0.5 * (fa.nodes[ia] + fb.nodes[ib])
             if patches is not None:
                 na = fa.nodes[1 if ea == 0 else fa.count - 2]
@@ -148,8 +151,12 @@ def merge_ends(fronts: list[CrackFront], snap: float, relabel,
                 merged = fa
             else:
                 if fa.crack != fb.crack:
-                    relabel(fa.crack, fb.crack)
-                    fb.crack = fa.crack
+                    drop = fb.crack
+                    relabel(fa.crack, drop)
+                    for f in fronts:  # the dropped crack's surface is the kept one's now:
+                        if f.crack == drop:  # its other fronts grow it, and end nodes on
+                            f.crack = fa.crack  # it ride on the kept crack
+                        f.ends[f.ends == drop] = fa.crack
                 head = _oriented(fa, ea, first=False)  # the meeting end last
                 tail = _oriented(fb, eb, first=True)   # the meeting end first
                 merged = CrackFront(
