@@ -88,6 +88,17 @@ def _spheres_apart(points, p, reach, centres, q, radius):
     return d2 > limit * limit
 
 
+@njit(inline="always")
+def _cell_range(points, p, span, cell):
+    """The first and last grid cells (3,) int64 within ``span`` of points[p]."""
+    lo = np.empty(3, np.int64)
+    hi = np.empty(3, np.int64)
+    for c in range(3):
+        lo[c] = np.int64(np.floor((points[p, c] - span) / cell))
+        hi[c] = np.int64(np.floor((points[p, c] + span) / cell))
+    return lo, hi
+
+
 @njit
 def hash_grid(centres, cell, size, out_cell, out_start, out_order):
     """Counting sort of points into ``size`` (a power of two) buckets of the cells of edge
@@ -117,12 +128,7 @@ def grid_candidates(points, reach, centres, radius, max_radius, cells, cell, sta
     increasing order."""
     size = start.shape[0] - 1
     for p in prange(points.shape[0]):
-        span = reach[p] + max_radius
-        lo = np.empty(3, np.int64)
-        hi = np.empty(3, np.int64)
-        for c in range(3):
-            lo[c] = np.int64(np.floor((points[p, c] - span) / cell))
-            hi[c] = np.int64(np.floor((points[p, c] + span) / cell))
+        lo, hi = _cell_range(points, p, reach[p] + max_radius, cell)
         found = 0
         base = offsets[p] if fill else 0
         for ix in range(lo[0], hi[0] + 1):
@@ -448,12 +454,7 @@ def grid_closest(points, reach, centres, radius, max_radius, cells, cell, start,
     (ties: the smaller triangle index); ``triangles`` is indexed by that index."""
     size = start.shape[0] - 1
     for p in prange(points.shape[0]):
-        span = reach[p] + max_radius
-        lo = np.empty(3, np.int64)
-        hi = np.empty(3, np.int64)
-        for c in range(3):
-            lo[c] = np.int64(np.floor((points[p, c] - span) / cell))
-            hi[c] = np.int64(np.floor((points[p, c] + span) / cell))
+        lo, hi = _cell_range(points, p, reach[p] + max_radius, cell)
         for ix in range(lo[0], hi[0] + 1):
             for iy in range(lo[1], hi[1] + 1):
                 for iz in range(lo[2], hi[2] + 1):
