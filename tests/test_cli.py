@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from phyxel.cli import EXIT_BLOW_UP, EXIT_USER_ERROR, main
@@ -122,6 +123,46 @@ def test_blow_up_stops_with_a_message_and_keeps_frames(scene_file, tmp_path, mon
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "blew up"
     assert (out / "frames" / "surfels_0000.ply").exists()
+
+
+def _stage_that_fails(monkeypatch, poison: bool):
+    """Make the contact stage raise at the 5th step, after turning the velocities NaN when
+    ``poison``: what a blown-up state does to the crack geometry (a grid of NaN extent)."""
+    from phyxel import simulation
+
+    original = simulation.contact_stage
+
+    def failing(world):
+        if world.step_count == 5:
+            if poison:
+                world.nodes.velocity[:] = np.nan
+            raise ValueError("negative dimensions not allowed")
+        return original(world)
+
+    monkeypatch.setattr(simulation, "contact_stage", failing)
+
+
+def test_a_stage_broken_by_a_blown_up_state_reports_the_blow_up(scene_file, tmp_path,
+                                                                monkeypatch, capsys):
+    _stage_that_fails(monkeypatch, poison=True)
+    out = tmp_path / "nan"
+    status = main(["run", str(scene_file), "-o", str(out), "--frames", "3"])
+    err = capsys.readouterr().err
+    assert status == EXIT_BLOW_UP
+    assert "NaN" in err and "negative dimensions" in err and "Traceback" not in err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "blew up"
+    assert (out / "frames" / "surfels_0000.ply").exists()
+
+
+def test_a_stage_failing_on_a_sound_state_is_not_called_a_blow_up(scene_file, monkeypatch):
+    from phyxel import Simulation, SimulationBlowUp, load_scene
+
+    _stage_that_fails(monkeypatch, poison=False)
+    sim = Simulation(load_scene(scene_file))
+    with pytest.raises(ValueError, match="negative dimensions") as caught:
+        sim.advance(10 * sim.time_step)
+    assert not isinstance(caught.value, SimulationBlowUp)
 
 
 def test_python_dash_m_is_the_phyxel_command(scene_file):

@@ -296,13 +296,30 @@ class Simulation:
         clock is within half a step of ``until`` [s] instead. Returns the steps taken."""
         dt, steps = self.model.time_step, 0
         while steps < count and self.model.time_step == dt:
-            self.step()
+            self._checked_step()
             steps += 1
         if self.model.time_step != dt:
             while self.time < until - 0.5 * self.model.time_step:
-                self.step()
+                self._checked_step()
                 steps += 1
         return steps
+
+    def _checked_step(self) -> None:
+        """One step; a stage that fails on a state gone non-finite or running away (a
+        blow-up is checked once a frame, and NaN positions can break the crack geometry
+        first) raises SimulationBlowUp instead, saying so."""
+        try:
+            self.step()
+        except SimulationBlowUp:
+            raise
+        except Exception as error:
+            try:
+                self.check_health()
+            except SimulationBlowUp as blow_up:
+                raise SimulationBlowUp(
+                    f"{blow_up} (found when a stage failed: {type(error).__name__}: {error})"
+                ) from error
+            raise
 
     # --- diagnostics ----------------------------------------------------------------------
     def energy(self) -> dict[str, float]:
