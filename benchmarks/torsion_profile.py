@@ -12,7 +12,7 @@ torsion (side b, free length L between the grips, relative grip rotation Ω t):
 - the elastic energy beside ½ k₁ G b⁴ θ'² L (k₁ = 0.1406 for a square), and the share of it
   in each slice;
 - the crack nodes' stress readings over the threshold: the support-wide mean half a spacing
-  ahead (what the fronts use, ``stage._front_stress``), a tip-scale mean (0.25 spacings
+  ahead (what the fronts use, ``front_stress.read_fronts``), a tip-scale mean (0.25 spacings
   ahead, over the nodes within one spacing) and the nearest node's own stress; their depth
   below the surface in node spacings; the share active in the frame's last step;
 - the largest piece of the node graph over the live pairs and over the uncut pairs only.
@@ -31,7 +31,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from phyxel import Simulation, load_scene
-from phyxel.fracture import stage
+from phyxel.fracture import front_stress
 from phyxel.fracture.control import fracture_stress, front_thresholds
 from phyxel.fracture.front import principal_stress
 from phyxel.fracture.stress import sample_stress
@@ -49,11 +49,11 @@ def _pct(values: np.ndarray) -> str:
 def _fronts(sim: Simulation) -> None:
     w = sim._world
     nodes = w.nodes
-    points, away, closest = stage.probe_directions(w)  # where the stage reads the stress
+    points, away, closest = front_stress.probe_directions(w)  # where the stage reads the stress
     S = fracture_stress(w)
     step = nodes.spacing[closest, None] * away
     wide, anchor = sample_stress(w.rest_tree, w.neighborhood, nodes.rest_position,
-                                 nodes.support_radius, S, points + stage.AHEAD * step)
+                                 nodes.support_radius, S, points + front_stress.AHEAD * step)
     tip, _ = sample_stress(w.rest_tree, w.neighborhood, nodes.rest_position, nodes.spacing,
                            S, points + 0.25 * step)
     limit = front_thresholds(w, w.fronts, np.where(anchor >= 0, anchor, closest))

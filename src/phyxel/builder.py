@@ -89,6 +89,8 @@ class World:
     """The node nearest each crack node, remembered between fracture updates."""
     probe_nearest: NearestNodes = field(default_factory=NearestNodes)
     """The node nearest each point where a crack node's stress is read."""
+    reading_places: object = None
+    """``fracture.front_stress.ReadingPlaces``: where the fronts' stress was last read."""
 
     def __post_init__(self):
         if self.pair_cuts is None:

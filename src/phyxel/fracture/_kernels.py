@@ -272,6 +272,45 @@ def _norm3(x, y, z):
 
 
 @njit
+def _front_activity(nodes, a, b, closed, lam, threshold, smoothing, out_active):
+    """The rows a:b of one front: its λ smoothed along it over ``smoothing`` [m] (passes of
+    (¼, ½, ¼), ``propagation.propagate_all``), out_active[i] = whether node i's smoothed λ
+    reaches its threshold. Returns (smoothed λ (k, 1), passes, whether any node is active);
+    a front of fewer than two nodes is inactive."""
+    k = b - a
+    smooth_lam = np.empty((k, 1))
+    if k < 2:
+        for i in range(a, b):
+            out_active[i] = False
+        return smooth_lam, 0, False
+    gap = 0.0
+    for i in range(a, b - 1):
+        gap += _norm3(nodes[i + 1, 0] - nodes[i, 0], nodes[i + 1, 1] - nodes[i, 1],
+                      nodes[i + 1, 2] - nodes[i, 2])
+    gap /= k - 1
+    passes = int(np.ceil(2.0 * (smoothing / max(gap, 1e-300)) ** 2))
+    passes = min(passes, 4 * k)
+    for i in range(a, b):
+        smooth_lam[i - a, 0] = lam[i]
+    smooth_rows(smooth_lam, closed, passes)
+    any_active = False
+    for i in range(a, b):
+        out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
+        any_active = any_active or out_active[i]
+    return smooth_lam, passes, any_active
+
+
+@njit
+def fronts_awake(offsets, closed, nodes, lam, threshold, smoothing, out_active, out_awake):
+    """The test ``propagate_fronts`` makes first, for every front f (same arguments):
+    out_active[i] whether node i's smoothed λ reaches its threshold, out_awake[f] whether
+    any node of front f does."""
+    for f in range(offsets.shape[0] - 1):
+        out_awake[f] = _front_activity(nodes, offsets[f], offsets[f + 1], closed[f], lam,
+                                       threshold, smoothing[f], out_active)[2]
+
+
+@njit
 def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshold, spacing,
                      smoothing, speed, history, dt, cap, out_old, out_active):
     """One propagation step of every front f, the rows offsets[f]:offsets[f+1] of the flat
@@ -286,35 +325,18 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
         for i in range(a, b):
             for c in range(3):
                 out_old[i, c] = nodes[i, c]
-        if k < 2:
-            for i in range(a, b):
-                out_active[i] = False
+        # λ first: a front none of whose nodes reaches its threshold stays as it is, and
+        # needs neither its directions nor its tangents (most fronts, once they arrest)
+        smooth_lam, passes, any_active = _front_activity(nodes, a, b, closed[f], lam,
+                                                         threshold, smoothing[f], out_active)
+        if not any_active:
             continue
-        gap = 0.0
-        for i in range(a, b - 1):
-            gap += _norm3(nodes[i + 1, 0] - nodes[i, 0], nodes[i + 1, 1] - nodes[i, 1],
-                          nodes[i + 1, 2] - nodes[i, 2])
-        gap /= k - 1
-        passes = int(np.ceil(2.0 * (smoothing[f] / max(gap, 1e-300)) ** 2))
-        passes = min(passes, 4 * k)
         centre = np.zeros(3)
         for i in range(a, b):
             for c in range(3):
                 centre[c] += nodes[i, c]
         for c in range(3):
             centre[c] /= k
-        # λ first: a front none of whose nodes reaches its threshold stays as it is, and
-        # needs neither its directions nor its tangents (most fronts, once they arrest)
-        smooth_lam = np.empty((k, 1))
-        for i in range(a, b):
-            smooth_lam[i - a, 0] = lam[i]
-        smooth_rows(smooth_lam, closed[f], passes)
-        any_active = False
-        for i in range(a, b):
-            out_active[i] = smooth_lam[i - a, 0] >= threshold[i]
-            any_active = any_active or out_active[i]
-        if not any_active:
-            continue
         unit = np.empty((k, 3))
         tangent = np.empty((k, 3))
         for i in range(a, b):

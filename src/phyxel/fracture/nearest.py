@@ -1,6 +1,6 @@
 """The node nearest each of a set of rest points that mostly stay put between fracture
 updates: the crack nodes of arrested fronts, and the points ahead of them where their
-stress is read (``stage.probe_directions``). They are asked for at every update, and once
+stress is read (``front_stress.probe_directions``). They are asked for at every update, and once
 the fronts have stopped, the KD-tree queries were most of an update's cost."""
 
 from __future__ import annotations

@@ -15,11 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from phyxel.fracture import _kernels
 from phyxel.fracture.control import (
-    fracture_stress,
     front_speeds,
-    front_thresholds,
     register_crack,
 )
 from phyxel.fracture.crack_index import CrackIndex
@@ -29,12 +26,12 @@ from phyxel.fracture.front import (
     resampling_changes,
     sweep_triangles,
 )
+from phyxel.fracture.front_stress import read_fronts
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.painted_guide import follow as follow_painted
 from phyxel.fracture.painted_guide import steer as steer_painted
 from phyxel.fracture.propagation import classify, propagate_all
 from phyxel.fracture.queries import boundary_gradient
-from phyxel.fracture.stress import sample_stress
 from phyxel.fracture.surface import CrackSet, CrackSurface, set_crack_fronts
 from phyxel.fracture.surfel_cuts import near_nodes
 from phyxel.fracture.surfels import LastPairs, emit_surfels, last_pairs
@@ -46,8 +43,6 @@ __all__ = ["FractureEvents", "fracture_stage", "can_fracture", "add_notch", "all
 
 log = logging.getLogger(__name__)
 
-AHEAD = 0.5
-"""Where the stress of a crack node is measured: this many local node spacings ahead."""
 SWEEP_LAG = 0.25
 """A front's swept surface, and the weights of the node pairs near it, may lag this many
 snapping distances d behind its nodes: they catch up once a node has moved that far. The
@@ -126,28 +121,35 @@ def all_cracks(world) -> CrackIndex:
 
 def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     model, nodes = world.model, world.nodes
-    fronts = world.fronts
-    stress, nearest, closest = _front_stress(world)
-    nearest = np.where(nearest >= 0, nearest, closest)
-    base = front_thresholds(world, fronts, nearest)
-    spacing = nodes.spacing[closest]
+    reading = read_fronts(world)
+    everyone = world.fronts
+    awake = np.flatnonzero(reading.awake)
+    for index in np.flatnonzero(~reading.awake):  # asleep: they stay as they are
+        everyone[index].active = np.zeros(everyone[index].count, bool)
+    if len(awake) == 0:
+        return
+    fronts = [everyone[i] for i in awake]
+    rows = reading.rows(awake)
+    nearest, spacing = reading.nearest[rows], reading.places.spacing[rows]
     sizes = np.array([f.count for f in fronts], np.int64)
     first = np.cumsum(sizes) - sizes
     speeds, histories = front_speeds(world, fronts, nodes.material[nearest[first]])
-    smoothing = np.add.reduceat(spacing, first) / sizes  # each front's mean node spacing
-    stress, guide = steer_painted(world, fronts, stress, spacing, histories)
-    olds = propagate_all(fronts, stress, base, dt, speeds, histories, spacing, smoothing)
+    smoothing = reading.places.smoothing[awake]  # each front's mean node spacing
+    stress, guide = steer_painted(world, fronts, reading.stress[rows], spacing, histories)
+    olds = propagate_all(fronts, stress, reading.threshold[rows], dt, speeds, histories,
+                         spacing, smoothing)
     follow_painted(world, fronts, guide, spacing)
-    # arrested fronts stay as they are; so do fronts whose nodes did not move (a front
-    # whose nodes run along it does not advance: propagate_all), else their end nodes,
-    # swept to beyond the boundary (_set_targets), would add triangles at every step
-    still = [not f.active.any() or not _moved(f, o, 1e-4 * _radius(world, f))
-             for f, o in zip(fronts, olds, strict=True)]
-    for f, o, s in zip(fronts, olds, still, strict=True):
-        if s:
+    # fronts whose nodes did not move stay as they are (a front whose nodes run along it
+    # does not advance: propagate_all), else their end nodes, swept to beyond the boundary
+    # (_set_targets), would add triangles at every step
+    still = np.ones(len(everyone), bool)
+    for index, f, o in zip(awake, fronts, olds, strict=True):
+        still[index] = not f.active.any() or not _moved(f, o, 1e-4 * _radius(world, f))
+        if still[index]:
             f.nodes = o  # not even a sub-tolerance drift, which would add up unswept
-    kept = [f for f, s in zip(fronts, still, strict=True) if s]
-    moving = [(f, o) for f, o, s in zip(fronts, olds, still, strict=True) if not s]
+    kept = [f for f, s in zip(everyone, still, strict=True) if s]
+    moving = [(f, o) for index, f, o in zip(awake, fronts, olds, strict=True)
+              if not still[index]]
     if not moving:
         return
     fronts, olds = [f for f, _ in moving], [o for _, o in moving]
@@ -284,37 +286,6 @@ def _leaving(move, radius: float) -> LastPairs:
 def _moved(front: CrackFront, old: np.ndarray, tolerance: float) -> bool:
     """Whether some node of ``front`` moved more than ``tolerance`` [m] from ``old``."""
     return bool((np.linalg.norm(front.nodes - old, axis=1) > tolerance).any())
-
-
-def _front_stress(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Stress at every crack node from the nodes visible to it (§3.2), measured a little
-    ahead of the node (AHEAD local node spacings, along its last propagation direction):
-    the stress ahead of a tip governs its growth, while the faces just behind it are
-    relaxed. Returns the stress (k, 6), the node nearest each probe (−1: none covers it)
-    and the node nearest each crack node."""
-    nodes = world.nodes
-    points, away, closest = probe_directions(world)
-    probes = points + AHEAD * nodes.spacing[closest, None] * away
-    stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,
-                                   nodes.support_radius, fracture_stress(world), probes,
-                                   world.probe_nearest.query(world.rest_tree, probes))
-    return stress, anchor, closest
-
-
-def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every crack node (k, 3), the unit direction ahead of it in which its stress is read
-    (its last propagation direction; a new loop's nodes, away from its centre), and the
-    node nearest it (k,)."""
-    points = np.concatenate([f.nodes for f in world.fronts])
-    direction = np.concatenate([f.direction for f in world.fronts])
-    sizes = np.array([f.count for f in world.fronts], np.int64)
-    centre = np.empty_like(points)
-    _kernels.front_centres(points, sizes, centre)
-    has = np.linalg.norm(direction, axis=1) > 0
-    away = np.where(has[:, None], direction, points - centre)  # a new loop grows outwards
-    length = np.linalg.norm(away, axis=1, keepdims=True)
-    away = np.divide(away, length, out=np.zeros_like(away), where=length > 0)
-    return points, away, world.crack_node_nearest.query(world.rest_tree, points)
 
 
 def _set_targets(world, moves: list, snap: np.ndarray) -> None:
