@@ -116,3 +116,49 @@ def test_the_probes_lie_ahead_of_the_crack_nodes():
     points, away, closest = front_stress.probe_directions(w)
     ahead = np.einsum("ij,ij->i", places.probes - points, away)
     assert np.allclose(ahead, front_stress.AHEAD * w.nodes.spacing[closest])
+
+
+def _stuck_notch():
+    """The notched bar's front with γ = 1 and every last direction along the front, under
+    a tension across the notch's plane of three times its thresholds."""
+    from phyxel.fracture.control import CrackSettings
+    from phyxel.fracture.front import tangents
+    from phyxel.fracture.propagation import smooth_along
+
+    sim = Simulation(_notched_bar())
+    w = sim._world
+    front = w.fronts[0]
+    w.crack_settings[front.crack] = CrackSettings(history=1.0)
+    # the tangent the step is measured against: smoothed as propagate_all documents
+    gap = np.linalg.norm(np.diff(front.nodes, axis=0), axis=1).mean()
+    smoothing = read_fronts(w).places.smoothing[0]
+    passes = min(int(np.ceil(2.0 * (smoothing / gap) ** 2)), 4 * front.count)
+    t = smooth_along(tangents(front.nodes, front.closed), front.closed, passes)
+    front.direction = t / np.linalg.norm(t, axis=1, keepdims=True)
+    w.buffers.stress[:] = 0.0
+    w.buffers.stress[:, 0] = 3.0 * read_fronts(w).threshold.max()
+    w.nodes.threshold[:] = np.inf  # no new crack starts: only the front may grow
+    return sim, w, front
+
+
+def test_a_front_that_cannot_move_along_its_fixed_directions_sleeps_until_they_turn():
+    from phyxel.fracture.stage import fracture_stage
+
+    sim, w, front = _stuck_notch()
+    nodes = front.nodes.copy()
+    fracture_stage(w, sim.time_step)  # awake, above its threshold, but it cannot advance
+    assert w.fronts == [front] and np.array_equal(front.nodes, nodes)
+    assert front.blocked.all() and id(front) in w.still_fronts
+    assert not read_fronts(w).awake.any()  # so it sleeps
+    fracture_stage(w, sim.time_step)
+    assert w.fronts == [front] and np.array_equal(front.nodes, nodes)
+    # turned across the front, in the notch's plane, its directions move it
+    centre = np.array([0.0, 0.06, 0.0])
+    outward = front.nodes - centre
+    outward[:, 0] = 0.0
+    front.direction = outward / np.linalg.norm(outward, axis=1, keepdims=True)
+    assert read_fronts(w).awake.all()
+    fracture_stage(w, sim.time_step)
+    grown = np.concatenate([f.nodes for f in w.fronts])
+    assert np.linalg.norm(grown - centre, axis=1).max() > \
+        np.linalg.norm(nodes - centre, axis=1).max() + 1e-4

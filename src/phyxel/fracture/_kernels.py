@@ -312,13 +312,19 @@ def fronts_awake(offsets, closed, nodes, lam, threshold, smoothing, out_active, 
 
 @njit
 def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshold, spacing,
-                     smoothing, speed, history, dt, cap, out_old, out_active):
+                     smoothing, speed, history, dt, cap, still, out_old, out_active,
+                     out_blocked):
     """One propagation step of every front f, the rows offsets[f]:offsets[f+1] of the flat
     arrays (``propagation.propagate_all`` documents the rule): nodes, direction and travel
     (k, 3), (k, 3), (k,) are updated in place, out_old gets the old positions and
     out_active whether a node's smoothed λ reached its threshold. lam, v : the principal
     stress and direction per node; spacing : local node spacing; per front: closed,
-    smoothing length, speed factor α, history γ; cap : the step cap in node spacings."""
+    smoothing length, speed factor α, history γ; cap : the step cap in node spacings.
+    out_blocked[i] (left as it is for a front with no active node): whether node i cannot
+    move more than ``still[f]`` [m] whatever its stress, as long as its front and its last
+    direction stay as they are: its front's γ is 1 (its direction is its last one) and
+    that direction lies so nearly along the front that even a capped step, times the sine
+    of the angle to the tangent, stays within ``still[f]``."""
     for f in range(offsets.shape[0] - 1):
         a, b = offsets[f], offsets[f + 1]
         k = b - a
@@ -392,6 +398,8 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             # sine of the angle to t: a node running along its front stops
             along = ux * tangent[q, 0] + uy * tangent[q, 1] + uz * tangent[q, 2]
             across = np.sqrt(max(0.0, 1.0 - along * along))
+            out_blocked[i] = history[f] >= 1.0 and pn > 0.0 and \
+                across * cap * spacing[i] <= still[f]
             sx, sy, sz = dx * dt, dy * dt, dz * dt
             length = _norm3(sx, sy, sz)
             scale = across * min(1.0, cap * spacing[i] / max(length, 1e-300))

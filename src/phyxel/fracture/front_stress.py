@@ -13,6 +13,13 @@ the crack nodes, the smoothing lengths) depends only on the fronts and the nodes
 positions, so it is kept while both stay as they are, and such an update reads the
 stress, the thresholds and the smoothed λ in three kernels.
 
+A front sleeps too when its only nodes above their threshold cannot move whatever their
+stress (``CrackFront.blocked``): with γ = 1 a node keeps its last direction for good, and
+one whose direction lies along its front does not advance (``propagation.propagate_all``).
+Fig. 12's painted crack ends in such a front: a straight edge through the slab whose nodes
+point along it, above their threshold for the rest of the run. That lasts as long as the
+front and its directions stay as they were (``remember_still``).
+
 A painted front is steered (``painted_guide.steer``) only when it is awake: its last
 direction is turned onto the painted surface before it is used, not again at every update
 while it sleeps.
@@ -29,7 +36,8 @@ from phyxel.fracture.control import fracture_stress, front_thresholds
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.stress import sample_stress
 
-__all__ = ["AHEAD", "FrontStress", "ReadingPlaces", "probe_directions", "read_fronts"]
+__all__ = ["AHEAD", "FrontStress", "ReadingPlaces", "probe_directions", "read_fronts",
+           "remember_still"]
 
 AHEAD = 0.5
 """Where the stress of a crack node is measured: this many local node spacings ahead."""
@@ -132,4 +140,38 @@ def read_fronts(world) -> FrontStress:
     awake = np.zeros(len(places.fronts), bool)
     _kernels.fronts_awake(places.offsets, places.closed, places.nodes, lam, threshold,
                           places.smoothing, active, awake)
+    alive = {id(f) for f in places.fronts}
+    still = world.still_fronts = {k: v for k, v in world.still_fronts.items() if k in alive}
+    for index in np.flatnonzero(awake):
+        kept = still.get(id(places.fronts[index]))
+        if kept is not None and kept.holds(places.fronts[index]):
+            rows = slice(places.offsets[index], places.offsets[index + 1])
+            awake[index] = bool((active[rows] & ~kept.blocked).any())
     return FrontStress(stress, nearest, threshold, active, awake, places)
+
+
+@dataclass
+class _Still:
+    """A front that stayed where it was although awake, as it was then, and its nodes that
+    could not move (``CrackFront.blocked``)."""
+
+    front: CrackFront
+    nodes: np.ndarray
+    direction: np.ndarray
+    blocked: np.ndarray
+
+    def holds(self, front: CrackFront) -> bool:
+        return front is self.front and np.array_equal(front.nodes, self.nodes) and \
+            np.array_equal(front.direction, self.direction)
+
+
+def remember_still(world, fronts: list[CrackFront]) -> None:
+    """After an update: ``fronts`` were awake but did not move. Those with nodes that cannot
+    move are remembered: while they stay as they are and no other node of theirs reaches
+    its threshold, they sleep."""
+    for f in fronts:
+        if f.blocked is not None and f.blocked.any():
+            world.still_fronts[id(f)] = _Still(f, f.nodes.copy(), f.direction.copy(),
+                                               f.blocked.copy())
+        else:
+            world.still_fronts.pop(id(f), None)

@@ -26,7 +26,7 @@ from phyxel.fracture.front import (
     resampling_changes,
     sweep_triangles,
 )
-from phyxel.fracture.front_stress import read_fronts
+from phyxel.fracture.front_stress import read_fronts, remember_still
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.painted_guide import follow as follow_painted
 from phyxel.fracture.painted_guide import steer as steer_painted
@@ -136,17 +136,19 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     speeds, histories = front_speeds(world, fronts, nodes.material[nearest[first]])
     smoothing = reading.places.smoothing[awake]  # each front's mean node spacing
     stress, guide = steer_painted(world, fronts, reading.stress[rows], spacing, histories)
+    tolerance = [1e-4 * _radius(world, f) for f in fronts]  # a move that counts as none
     olds = propagate_all(fronts, stress, reading.threshold[rows], dt, speeds, histories,
-                         spacing, smoothing)
+                         spacing, smoothing, tolerance)
     follow_painted(world, fronts, guide, spacing)
     # fronts whose nodes did not move stay as they are (a front whose nodes run along it
     # does not advance: propagate_all), else their end nodes, swept to beyond the boundary
     # (_set_targets), would add triangles at every step
     still = np.ones(len(everyone), bool)
-    for index, f, o in zip(awake, fronts, olds, strict=True):
-        still[index] = not f.active.any() or not _moved(f, o, 1e-4 * _radius(world, f))
+    for index, f, o, tol in zip(awake, fronts, olds, tolerance, strict=True):
+        still[index] = not f.active.any() or not _moved(f, o, tol)
         if still[index]:
             f.nodes = o  # not even a sub-tolerance drift, which would add up unswept
+    remember_still(world, [everyone[i] for i in awake if still[i]])
     kept = [f for f, s in zip(everyone, still, strict=True) if s]
     moving = [(f, o) for index, f, o in zip(awake, fronts, olds, strict=True)
               if not still[index]]
