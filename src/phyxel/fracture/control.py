@@ -102,13 +102,18 @@ def crack_speed(world, crack: int, material: int) -> float:
     return float(world.model.crack_speed[material])
 
 
-def front_thresholds(world, fronts, nearest: np.ndarray) -> np.ndarray:
+def front_thresholds(world, fronts, nearest: np.ndarray,
+                     textured: np.ndarray | None = None) -> np.ndarray:
     """(k,) threshold [Pa] at every crack node of ``fronts`` (concatenated): the crack's own
     (painted) threshold, else the textured material threshold at the node. nearest : (k,)
-    a node near each crack node (its material and body)."""
+    a node near each crack node (its material and body); textured : (k,) the textured
+    material threshold at the crack nodes (``threshold_at``), if the caller knows it."""
     nodes = world.nodes
-    points = np.concatenate([f.nodes for f in fronts])
-    out = threshold_at(world.model, points, nodes.body[nearest], nodes.material[nearest])
+    if textured is None:
+        points = np.concatenate([f.nodes for f in fronts])
+        out = threshold_at(world.model, points, nodes.body[nearest], nodes.material[nearest])
+    else:
+        out = np.array(textured, float)
     # hook for ductile tearing (mechanics/ductile.py): a front tears through ductile
     # material at its yield stress (the strain at its tip is past any limit once it flows)
     drawn = tears_at_tip(world, nearest)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from phyxel.fracture import _kernels
-from phyxel.fracture.control import fracture_stress, front_thresholds
+from phyxel.fracture.control import fracture_stress, front_thresholds, threshold_at
 from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.stress import sample_stress
 
@@ -77,6 +77,18 @@ class ReadingPlaces:
     closed: np.ndarray
     smoothing: np.ndarray
     tree: object
+    textured: tuple | None = None
+    """(nearest (k,), threshold_at there (k,)): the textured material thresholds at the crack
+    nodes, with the nodes whose material they were read for."""
+
+    def textured_thresholds(self, world, nearest: np.ndarray) -> np.ndarray:
+        """``control.threshold_at`` the crack nodes, for the material and body of the nodes
+        ``nearest`` (k,); kept while those stay the same."""
+        if self.textured is None or not np.array_equal(self.textured[0], nearest):
+            nodes = world.nodes
+            self.textured = (nearest, threshold_at(world.model, self.nodes, nodes.body[nearest],
+                                                   nodes.material[nearest]))
+        return self.textured[1]
 
     @classmethod
     def of(cls, world) -> ReadingPlaces:
@@ -134,7 +146,8 @@ def read_fronts(world) -> FrontStress:
                                    nodes.support_radius, fracture_stress(world), places.probes,
                                    world.probe_nearest.query(world.rest_tree, places.probes))
     nearest = np.where(anchor >= 0, anchor, places.closest)
-    threshold = front_thresholds(world, places.fronts, nearest)
+    threshold = front_thresholds(world, places.fronts, nearest,
+                                 places.textured_thresholds(world, nearest))
     lam, _ = principal_stress(stress)
     active = np.zeros(len(nearest), bool)
     awake = np.zeros(len(places.fronts), bool)
