@@ -127,6 +127,8 @@ class FrontStress:
     active: np.ndarray
     awake: np.ndarray
     places: ReadingPlaces
+    principal: tuple[np.ndarray, np.ndarray]
+    """λ (k,) and v (k, 3), the largest principal stress and its direction."""
 
     def rows(self, fronts: np.ndarray) -> np.ndarray:
         """The crack-node rows of the fronts ``fronts`` (indices), in order."""
@@ -148,7 +150,7 @@ def read_fronts(world) -> FrontStress:
     nearest = np.where(anchor >= 0, anchor, places.closest)
     threshold = front_thresholds(world, places.fronts, nearest,
                                  places.textured_thresholds(world, nearest))
-    lam, _ = principal_stress(stress)
+    lam, v = principal_stress(stress)
     active = np.zeros(len(nearest), bool)
     awake = np.zeros(len(places.fronts), bool)
     _kernels.fronts_awake(places.offsets, places.closed, places.nodes, lam, threshold,
@@ -160,7 +162,7 @@ def read_fronts(world) -> FrontStress:
         if kept is not None and kept.holds(places.fronts[index]):
             rows = slice(places.offsets[index], places.offsets[index + 1])
             awake[index] = bool((active[rows] & ~kept.blocked).any())
-    return FrontStress(stress, nearest, threshold, active, awake, places)
+    return FrontStress(stress, nearest, threshold, active, awake, places, (lam, v))
 
 
 @dataclass

@@ -94,7 +94,7 @@ def propagate(front: CrackFront, stress: np.ndarray, threshold: np.ndarray, dt: 
 
 def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.ndarray,
                   dt: float, speed_factor, history, spacing: np.ndarray,
-                  smoothing, still=None) -> list[np.ndarray]:
+                  smoothing, still=None, principal=None) -> list[np.ndarray]:
     """``propagate`` for several fronts at once, in one kernel over their concatenated
     nodes (stress, threshold, spacing: per node, in front order; speed_factor, history,
     smoothing: per front). Returns each front's old positions.
@@ -111,7 +111,8 @@ def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.nd
 
     still (per front, default 0) [m]: a move that counts as none. Each front's ``blocked``
     marks the nodes that cannot move farther whatever their stress while the front and
-    its directions stay as they are (γ = 1 and a direction along the front)."""
+    its directions stay as they are (γ = 1 and a direction along the front).
+    principal: (λ (k,), v (k, 3)) of ``stress`` (``front.principal_stress``), if known."""
     if not fronts:
         return []
     sizes = np.array([f.count for f in fronts], np.int64)
@@ -120,7 +121,7 @@ def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.nd
     nodes = np.concatenate([f.nodes for f in fronts])
     direction = np.concatenate([f.direction for f in fronts]).astype(float)
     travel = np.concatenate([f.travel for f in fronts]).astype(float)
-    lam, v = principal_stress(stress)
+    lam, v = principal_stress(stress) if principal is None else principal
     old = np.empty_like(nodes)
     active = np.zeros(len(nodes), bool)
     blocked = np.zeros(len(nodes), bool)

@@ -59,9 +59,15 @@ def crack_crossings(cracks: CrackSet | CrackIndex, start: np.ndarray, end: np.nd
     if len(cracks) == 0 or m == 0:
         return t, hit, point
     length = np.linalg.norm(end - start, axis=1)
-    offsets, cand, _ = cracks.candidates(start, length)
+    rows = np.flatnonzero(length > 0)  # a node that did not move crosses nothing
+    if len(rows) == 0:
+        return t, hit, point
+    start, end = np.ascontiguousarray(start[rows]), np.ascontiguousarray(end[rows])
+    offsets, cand, _ = cracks.candidates(start, length[rows])
+    t_, hit_, point_ = np.empty(len(rows)), np.empty(len(rows), np.int64), end.copy()
     _kernels.first_crossings(start, end, offsets, cand, cracks.triangles, cracks.crack,
-                             np.asarray(own_crack, np.int64), t, hit, point)
+                             np.asarray(own_crack, np.int64)[rows], t_, hit_, point_)
+    t[rows], hit[rows], point[rows] = t_, hit_, point_
     return t, hit, point
 
 

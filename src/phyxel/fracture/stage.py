@@ -137,8 +137,9 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     smoothing = reading.places.smoothing[awake]  # each front's mean node spacing
     stress, guide = steer_painted(world, fronts, reading.stress[rows], spacing, histories)
     tolerance = [1e-4 * _radius(world, f) for f in fronts]  # a move that counts as none
+    lam, v = reading.principal
     olds = propagate_all(fronts, stress, reading.threshold[rows], dt, speeds, histories,
-                         spacing, smoothing, tolerance)
+                         spacing, smoothing, tolerance, (lam[rows], v[rows]))
     follow_painted(world, fronts, guide, spacing)
     # fronts whose nodes did not move stay as they are (a front whose nodes run along it
     # does not advance: propagate_all), else their end nodes, swept to beyond the boundary
