@@ -415,3 +415,26 @@ def test_one_node_drawn_far_does_not_tear_a_body_drawn_little():
     assert not drawn_past_limit(world, rows).any()
     nodes.drawn_strain[:] = [0.12, -0.06, -0.06, 0.0, 0.0, 0.0]     # the whole body
     assert drawn_past_limit(world, rows).all()
+
+
+def test_a_pair_cut_for_good_stays_cut_when_its_nodes_are_rebuilt():
+    """Cracks do not heal (§3.2): a pair whose ω' fell to 0 keeps it through the rebuild of
+    the graph after resampling, also where its node changed (its pairs tested again)."""
+    from phyxel.sampling.rebuild import rebuild_derived
+
+    sim = _cube()
+    sim.add_crack_surface(planar_cut([0.0, 0.0, 0.013], [0.0, 0.0, 1.0], 0.05))
+    world, nbr = sim._world, sim.neighborhood
+    source = nbr.sources()
+    # a pair the crack does not cross, cut earlier (a front that passed and moved on)
+    k = int(np.flatnonzero((nbr.transparency_weight >= nbr.weight) & (nbr.weight > 0.1))[0])
+    i, j = int(source[k]), int(nbr.indices[k])
+    nbr.transparency_weight[k] = 0.0
+    world.pair_cuts.crack[k] = -1
+    changed = np.zeros(sim.nodes.count, bool)
+    changed[i] = True
+    rebuild_derived(world, changed)
+    nbr = sim.neighborhood
+    row = slice(nbr.offsets[i], nbr.offsets[i + 1])
+    assert nbr.transparency_weight[row][nbr.indices[row] == j] == 0.0
+

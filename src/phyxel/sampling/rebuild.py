@@ -66,6 +66,28 @@ def splice_rows(offsets: np.ndarray, rows: np.ndarray, sub_offsets: np.ndarray,
     return out_offsets, arrays, source[order]
 
 
+def _keep_cut_for_good(old, old_source: np.ndarray, nbr, source: np.ndarray, cuts: PairCuts,
+                       columns: int) -> None:
+    """Pairs that a crack had cut fully stay cut in the rebuilt graph, also those of nodes
+    that changed (whose pairs were tested again from their base weights).
+
+    The transparency weights only ever fall (§3.2; ``mls._kernels.transparency_weights``):
+    a pair whose ω' reached 0 is cut for good, and the fronts that cut it are not asked
+    again. Tested afresh, the same segment can cross the crack close to where a front is
+    now (fronts that merged, split or slid along the surface) and come out partly
+    transparent: a parent whose support shrank saw across a crack the material had opened
+    long ago (18 pairs healed in one resampling of the Fig. 11 bar at frame 8)."""
+    cut = np.flatnonzero((old.transparency_weight <= 0.0) & (old.weight > 0.0))
+    if len(cut) == 0:
+        return
+    keep_old = np.zeros(len(old.indices), bool)
+    keep_old[cut] = True
+    fresh, _ = matching_pairs(old_source, old.indices, keep_old, source, nbr.indices,
+                              nbr.transparency_weight > 0.0, columns)
+    nbr.transparency_weight[fresh] = 0.0
+    cuts.crack[fresh] = -1
+
+
 def _cracks(world) -> CrackSet:
     return CrackSet(world.crack_surfaces)
 
@@ -97,6 +119,7 @@ def rebuild_derived(world, changed: np.ndarray, surfel_rows: np.ndarray | None =
         rows[source[new_pair]] = True
         cut_pairs(cracks, nbr.offsets, nbr.indices, X, X, h[source], h,
                   nbr.transparency_weight, cuts, rows)
+        _keep_cut_for_good(old, old_source, nbr, source, cuts, n)
     nbr.refresh(X)
     if old.touched is not None:
         nbr.touched = np.zeros(n, bool)
