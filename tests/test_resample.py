@@ -417,6 +417,39 @@ def test_one_node_drawn_far_does_not_tear_a_body_drawn_little():
     assert drawn_past_limit(world, rows).all()
 
 
+def test_new_nodes_take_an_affine_field_exactly_beside_cracks():
+    """In a cracked cube under an affine deformation and an affine velocity field (a large
+    rotation with a stretch, a spin), every new node starts in the field: its displacement
+    is the affine one at its rest position, and momentum is kept. The first-order expansion about
+    the parent with the parent's shape functions was not: a cut node's d_ij are scaled down
+    (the stiffness cap) or zeroed (a sliver node, rank < 3), and its new nodes started with
+    the parent's displacement off by a fraction of the rotation."""
+    from phyxel.integrate.constraints import rotation_matrix
+
+    sim = _cube()
+    nodes = sim.nodes
+    F = rotation_matrix([0.0, 0.0, 0.8]) @ np.diag([1.05, 0.97, 1.0])
+    L = np.array([[0.0, -2.0, 0.5], [2.0, 0.1, 0.0], [-0.5, 0.0, -0.1]])
+    X = nodes.rest_position
+    nodes.displacement[:] = X @ (F - np.eye(3)).T
+    nodes.velocity[:] = [0.3, -0.2, 0.1] + X @ L.T
+    sim.add_crack_surface(planar_cut([0.0, 0.0, 0.013], [0.1, 0.0, 1.0], 0.3))
+    sim.add_crack_surface(planar_cut([0.0, 0.0, -0.03], [0.0, 0.1, 1.0], 0.3))
+    count = sim.nodes.count
+    momentum = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    parents = resample(sim._world, np.arange(count), np.random.default_rng(0))
+    assert len(parents) > 0
+    nodes = sim.nodes
+    X = nodes.rest_position
+    u = X @ (F - np.eye(3)).T
+    # exact where the nodes a new node sees span 3D; in the sliver they barely do and the
+    # regularised fit is off by < 0.1% of the field (the parent's expansion: 20%)
+    assert np.abs(nodes.displacement - u).max() < 3e-3 * np.abs(u).max()
+    # the velocities are the field's up to one shift per family, which keeps momentum
+    after = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    np.testing.assert_allclose(after, momentum, rtol=0, atol=1e-12 * np.abs(momentum).max())
+
+
 def test_a_pair_cut_for_good_stays_cut_when_its_nodes_are_rebuilt():
     """Cracks do not heal (§3.2): a pair whose ω' fell to 0 keeps it through the rebuild of
     the graph after resampling, also where its node changed (its pairs tested again)."""
@@ -438,3 +471,36 @@ def test_a_pair_cut_for_good_stays_cut_when_its_nodes_are_rebuilt():
     row = slice(nbr.offsets[i], nbr.offsets[i + 1])
     assert nbr.transparency_weight[row][nbr.indices[row] == j] == 0.0
 
+
+def test_resampling_a_twisted_cracked_bar_keeps_its_energy():
+    """The paper's Fig. 11 bar (preview size) twisted 8 frames until a dozen fronts run
+    through it, then resampled everywhere at once (Ω_min = 10): mass and momentum are kept
+    exactly and the kinetic + elastic energy changes by under 2%. Before: +43% (17 J of
+    40 J), most of it in new nodes at 8× their parent's strain energy density (new nodes
+    around fronts measuring the opening of partly transparent cracks, new nodes seeing round
+    the edge of a crack their parent sees cut, and the parent's capped gradient)."""
+    import dataclasses
+    from pathlib import Path
+
+    from phyxel import load_scene
+
+    root = Path(__file__).resolve().parents[1]
+    sim = Simulation(load_scene(root / "scenes/paper/fig11_twisted_bar.toml").preview())
+    sim.advance(8 / 30)
+    assert len(sim.crack_fronts) >= 3
+
+    def energy():
+        e = sim.energy()
+        return e["kinetic"] + e["elastic"]
+
+    world, nodes = sim._world, sim.nodes
+    count, mass, before = nodes.count, nodes.mass.sum(), energy()
+    momentum = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    world.model = dataclasses.replace(world.model, resample_omega=10.0)
+    resample(world, np.arange(count), np.random.default_rng(0))
+    nodes = sim.nodes
+    assert nodes.count > count
+    assert abs(nodes.mass.sum() - mass) <= 1e-12 * mass
+    after = (nodes.mass[:, None] * nodes.velocity).sum(axis=0)
+    np.testing.assert_allclose(after, momentum, rtol=0, atol=1e-12 * nodes.mass.sum())
+    assert abs(energy() - before) < 0.02 * before

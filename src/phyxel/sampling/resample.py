@@ -4,12 +4,18 @@
 the cracks leave it. Where Ω_i falls below Ω_min (cracks passing, or a re-referenced body
 stretched thin), ⌈Ω_min − Ω_i⌉ nodes are inserted in the support of i, inside the solid and
 on i's side of every crack (the rest segment from i to each new node crosses no crack
-triangle). The mass and volume of i are split evenly among i and its new nodes, and their
-support radii scale as (k + 1)^(-1/3), which keeps m ∝ ρ h³ (Müller et al. 2004), down to a
-minimum support radius that stops the splitting near crack faces. New nodes take the
-displacement and velocity of the MLS field at their rest position (the first-order expansion
-about i, exact for affine fields; velocities shifted so linear momentum is kept exactly) and
-i's plastic strain. Global mass is conserved exactly.
+triangle, and a new node sees no node that i sees through a crack, ``inherit_cuts``). The
+mass and volume of i are split evenly among i and its new nodes, and their support radii
+scale as (k + 1)^(-1/3), which keeps m ∝ ρ h³ (Müller et al. 2004), down to a minimum
+support radius that stops the splitting near crack faces. New nodes take the displacement
+and velocity of the MLS field at their rest position (``take_field``: exact for affine
+fields; velocities shifted so linear momentum is kept exactly) and i's plastic strain.
+Global mass is conserved exactly.
+
+"Re-sampling due to fracturing is triggered by the crack nodes passing through the solid"
+(§4): a node is split once the front has passed its support, not while it passes
+(``front_passing``), so that new nodes do not measure the opening of a crack whose pairs
+are still partly transparent.
 
 A deviation from the letter of §4: a node is held to min(Ω_min, its Ω in the initial
 sampling), so corners and edges, which see fewer than Ω_min nodes from the start, are not
@@ -30,11 +36,11 @@ from phyxel.fracture.surface import CrackSet
 from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.integrate import timestep
 from phyxel.mechanics import _kernels as mech
-from phyxel.mls._kernels import displacement_gradients as field_gradients
 from phyxel.sampling.rebuild import rebuild_derived
 from phyxel.sampling.supports import adapted_supports
 
-__all__ = ["resample_stage", "resample", "deficient_nodes", "inside_body", "MAX_PASSES"]
+__all__ = ["resample_stage", "resample", "deficient_nodes", "inside_body", "take_field",
+           "linear_fit", "MAX_PASSES"]
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +68,22 @@ def deficient_nodes(world, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     h_min = model.min_support_radius[nodes.body[rows]]
     split = ((omega < floor - 1e-9) & (nodes.support_radius[rows] > h_min * (1 + 1e-9))
              & (nodes.constraint[rows] < 0))
+    split &= ~front_passing(world, rows)
     counts = np.ceil(floor[split] - omega[split] - 1e-9).astype(np.int64)
     return rows[split], np.clip(counts, 1, math.ceil(omega_min))
+
+
+def front_passing(world, rows: np.ndarray) -> np.ndarray:
+    """(len(rows),) bool: a crack front is passing through the support of each node: one of
+    its pairs is cut only partly (``mls.transparency.PairCuts``: the crossing lies within
+    κh/2 of a front, where ω' = ω(r/h + (2 d_s/κh)²) still depends on where the front is)."""
+    nbr = world.neighborhood
+    partial = world.pair_cuts.crack >= 0
+    rows = np.asarray(rows, np.int64)
+    if not partial.any() or len(rows) == 0:
+        return np.zeros(len(rows), bool)
+    per_row = np.bincount(nbr.sources()[partial], minlength=world.nodes.count)
+    return per_row[rows] > 0
 
 
 def inside_body(world, points: np.ndarray, body: np.ndarray) -> np.ndarray:
@@ -136,27 +156,12 @@ def _split(world, parents: np.ndarray, counts: np.ndarray,
     split = pieces > 1
     parents, pieces, radius = parents[split], pieces[split], radius[split]
     local = np.searchsorted(parents, owner)
-    nbr = world.neighborhood
-    G = np.empty((nodes.count, 3, 3))
-    L = np.empty((nodes.count, 3, 3))
-    field_gradients(nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight,
-                    nodes.displacement, G)
-    field_gradients(nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight,
-                    nodes.velocity, L)
     offset = points - nodes.rest_position[owner]
     share_mass = nodes.mass[parents] / pieces
     share_volume = nodes.volume[parents] / pieces
-    velocity = nodes.velocity[owner] + np.einsum("kab,kb->ka", L[owner], offset)
-    # linear momentum of each family kept exactly: the first-order velocity terms of the
-    # new nodes are spread as a uniform correction over the family (parent included)
-    excess = np.zeros((len(parents), 3))
-    np.add.at(excess, local, velocity - nodes.velocity[owner])
-    correction = excess / pieces[:, None]
     rows = {name: nodes._view(name)[owner].copy() for name in nodes._columns}
     rows["rest_position"] = points
     rows["origin"] = nodes.origin[owner] + offset
-    rows["displacement"] = nodes.displacement[owner] + np.einsum("kab,kb->ka", G[owner], offset)
-    rows["velocity"] = velocity - correction[local]
     rows["mass"] = share_mass[local]
     rows["volume"] = share_volume[local]
     rows["support_radius"] = radius[local]
@@ -166,7 +171,6 @@ def _split(world, parents: np.ndarray, counts: np.ndarray,
     # the parent keeps what is left, so the family's total mass is the parent's exactly
     nodes.mass[parents] -= (pieces - 1) * share_mass
     nodes.volume[parents] -= (pieces - 1) * share_volume
-    nodes.velocity[parents] -= correction
     before = nodes.support_radius[parents].copy()
     nodes.support_radius[parents] = radius
     nodes.spacing[parents] *= pieces ** (-1.0 / 3.0)
@@ -181,6 +185,164 @@ def _split(world, parents: np.ndarray, counts: np.ndarray,
     changed[new] = True
     changed[parents] = True
     return changed, owner
+
+
+FIT_RCOND = 1e-3
+"""A new node's linear fit is trusted when its (dimensionless) normal matrix has
+cond ≤ 1/FIT_RCOND (the bound ``mls.neighborhood.RCOND`` puts on moment matrices); where the
+nodes it sees do not span 3D (a sliver between cracks) it takes its parent's expansion."""
+
+
+def _pairs_of(offsets: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR pair indices of ``rows`` and the position in ``rows`` of each pair's row."""
+    counts = offsets[rows + 1] - offsets[rows]
+    start = np.repeat(offsets[rows] - (np.cumsum(counts) - counts), counts)
+    return start + np.arange(counts.sum()), np.repeat(np.arange(len(rows)), counts)
+
+
+def _lifted_inverse(M: np.ndarray, rcond: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of the symmetric (k, m, m) ``M`` with eigenvalues below rcond·λ_max lifted
+    to it, and the (k,) bool mask of the matrices that needed no lifting."""
+    lam, vec = np.linalg.eigh(M)
+    top = np.maximum(lam[:, -1:], 1e-300)
+    fine = lam[:, 0] >= rcond * top[:, 0]
+    lam = np.maximum(lam, rcond * top)
+    return np.einsum("kab,kb,kcb->kac", vec, 1.0 / lam, vec), fine
+
+
+def linear_fit(offsets: np.ndarray, indices: np.ndarray, weight: np.ndarray,
+               rest_position: np.ndarray, support_radius: np.ndarray, values: np.ndarray,
+               rows: np.ndarray, skip: np.ndarray,
+               through_node: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The weighted least-squares linear fit f(X) ≈ a_i + B_i (X − X_i) of the nodal
+    ``values`` (n, c) over the neighbours j of each node i in ``rows`` (CSR ``offsets``,
+    ``indices``, pair weights ``weight`` (nnz,)), leaving out the nodes in the (n,) bool
+    mask ``skip``: min Σ_j w_ij |f_j − a_i − B_i X_ij|²; with ``through_node`` a_i is the
+    node's own value and only B_i is fitted (the MLS gradient, Pauly et al. 2005, eq. 2).
+    Returns a (len(rows), c), B (len(rows), c, 3) and the (len(rows),) bool mask of the fits
+    whose normal matrix has cond ≤ 1/FIT_RCOND (the others are regularised).
+
+    Without ``through_node`` it is the moving least squares approximation of the field at
+    X_i with a linear basis (Müller et al. 2004, §3): exact for affine fields, and the MLS
+    gradient Σ_j (f_j − a_i) d_ijᵀ of node i with these weights is then B_i."""
+    rows = np.asarray(rows, np.int64)
+    pairs, owner = _pairs_of(offsets, rows)
+    j = indices[pairs]
+    w = np.where(skip[j], 0.0, weight[pairs])
+    h = support_radius[rows[owner], None]
+    basis = np.ones((len(pairs), 4))
+    basis[:, 1:] = (rest_position[j] - rest_position[rows[owner]]) / h
+    f = values[j]
+    if through_node:
+        basis = basis[:, 1:]
+        f = f - values[rows[owner]]
+    size = basis.shape[1]
+    M = np.zeros((len(rows), size, size))
+    R = np.zeros((len(rows), size, values.shape[1]))
+    np.add.at(M, owner, w[:, None, None] * basis[:, :, None] * basis[:, None, :])
+    np.add.at(R, owner, w[:, None, None] * basis[:, :, None] * f[:, None, :])
+    inverse, fine = _lifted_inverse(M, FIT_RCOND)
+    coefficients = np.einsum("kab,kbc->kac", inverse, R)
+    if through_node:
+        a = values[rows].copy()
+        slope = coefficients
+    else:
+        a, slope = coefficients[:, 0], coefficients[:, 1:]
+    B = np.swapaxes(slope, 1, 2) / support_radius[rows, None, None]
+    return a, B, fine
+
+
+def inherit_cuts(world, new: np.ndarray, parent: np.ndarray) -> None:
+    """New nodes see no node their parent sees through a crack: a pair (i, j) of a new node
+    i, or (j, i), is cut for good where its parent's pair (p, j), or (j, p), is. Both sides
+    of i's pairs are tested against the crack triangles (``rebuild_derived``), but a new node
+    lies up to PLACEMENT_RADIUS of a support away from its parent, and its segments can pass
+    round the edge of a crack that cuts its parent's (where the swept surface ends behind a
+    slow front, or meets the outer surface): in the twisted bar (Fig. 11) such new nodes
+    weighed nodes across a crack opened by centimetres and started at Green strains of
+    1-15 (their parents' 0.5). With the parent's cuts, a new node sees one side, as the parent does (§4: new nodes
+    go on the parent's side of every crack). Refreshes the shape functions of the rows whose
+    pairs were cut."""
+    nodes, nbr = world.nodes, world.neighborhood
+    n = nodes.count
+    if len(new) == 0 or nbr.pair_count == 0:
+        return
+    source = nbr.sources()
+    keys = source * n + nbr.indices
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+
+    def pair_of(i, j):
+        at = np.minimum(np.searchsorted(sorted_keys, i * n + j), len(order) - 1)
+        return np.where(sorted_keys[at] == i * n + j, order[at], -1)
+
+    def cut_for_good(k):
+        return (k >= 0) & (nbr.transparency_weight[np.maximum(k, 0)] <= 0.0) \
+            & (nbr.weight[np.maximum(k, 0)] > 0.0)
+
+    parent_of = np.full(n, -1, np.int64)
+    parent_of[new] = parent
+    own, owner = _pairs_of(nbr.offsets, np.asarray(new, np.int64))
+    outward = own[cut_for_good(pair_of(parent[owner], nbr.indices[own].astype(np.int64)))]
+    incoming = np.flatnonzero(parent_of[nbr.indices] >= 0)
+    inward = incoming[cut_for_good(pair_of(source[incoming],
+                                           parent_of[nbr.indices[incoming]]))]
+    pairs = np.concatenate([outward, inward])
+    pairs = pairs[nbr.transparency_weight[pairs] > 0.0]
+    if len(pairs) == 0:
+        return
+    nbr.transparency_weight[pairs] = 0.0
+    world.pair_cuts.crack[pairs] = -1
+    rows = np.zeros(n, bool)
+    rows[source[pairs]] = True
+    nbr.refresh(nodes.rest_position, rows)
+
+
+def take_field(world, new: np.ndarray, parent: np.ndarray) -> None:
+    """Displacement and velocity of the new nodes ``new`` (parent ``parent`` each) from the
+    field of the nodes they see: the MLS linear fit at their rest position over their
+    neighbours (``linear_fit``, weighted by the MLS weights w̃ of the rebuilt neighbourhood,
+    so the cracks cut it as they cut the node's shape functions; the other new nodes left
+    out). Where those neighbours do not span 3D, the parent's expansion
+    u_p + G_p (X − X_p), with G_p its MLS gradient over the nodes it sees (not scaled down
+    by the stiffness cap of a cut node, ``Neighborhood.refresh``).
+
+    A new node then starts in the local deformation, with the strain its own shape functions
+    measure and no non-affine residual to spring back from. The parent's expansion alone is
+    the same for smooth fields but not near a crack front, where new nodes go (§4): there a
+    new node sees nodes around the front that its parent sees through the crack, and the
+    parent's G is one side's gradient, or one the cap scaled down (wrong for a rotation):
+    in the twisted bar (Fig. 11) new nodes started at 5–30× their parent's strain energy
+    density and, light, rang at tens of m/s until the run blew up.
+
+    Linear momentum is kept exactly: each family (parent and its new nodes, which share the
+    parent's mass) moves by one velocity shift that cancels what the fit added."""
+    if len(new) == 0:
+        return
+    nodes, nbr = world.nodes, world.neighborhood
+    skip = np.zeros(nodes.count, bool)
+    skip[new] = True
+    values = np.concatenate([nodes.displacement, nodes.velocity], axis=1)
+    X, h = nodes.rest_position, nodes.support_radius
+    weight = nbr.mls_weight
+    fitted, _, fine = linear_fit(nbr.offsets, nbr.indices, weight, X, h, values, new, skip)
+    if not fine.all():
+        families, local = np.unique(parent[~fine], return_inverse=True)
+        _, G, _ = linear_fit(nbr.offsets, nbr.indices, weight, X, h, values, families, skip,
+                             through_node=True)
+        offset = X[new[~fine]] - X[parent[~fine]]
+        fitted[~fine] = values[parent[~fine]] + np.einsum("kab,kb->ka", G[local], offset)
+    added = nodes.mass[new, None] * (fitted[:, 3:] - nodes.velocity[parent])
+    nodes.displacement[new] = fitted[:, :3]
+    nodes.velocity[new] = fitted[:, 3:]
+    families, local = np.unique(parent, return_inverse=True)
+    excess = np.zeros((len(families), 3))
+    np.add.at(excess, local, added)
+    family_mass = nodes.mass[families].copy()
+    np.add.at(family_mass, local, nodes.mass[new])
+    shift = excess / family_mass[:, None]
+    nodes.velocity[new] -= shift[local]
+    nodes.velocity[families] -= shift
 
 
 def resample(world, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -199,11 +361,14 @@ def resample(world, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         # frame)
         settle_surfel_cuts(world)
         order = np.argsort(parents)
+        first = world.nodes.count
         changed, owner = _split(world, parents[order], counts[order], rng)
         if not changed.any():
             break
         lineage.append(owner)
         rebuild_derived(world, changed)
+        inherit_cuts(world, np.arange(first, world.nodes.count), owner)
+        take_field(world, np.arange(first, world.nodes.count), owner)
         rows = np.flatnonzero(changed)
     added = world.nodes.count - start
     if added:
