@@ -260,9 +260,9 @@ def inherit_cuts(world, new: np.ndarray, parent: np.ndarray) -> None:
     round the edge of a crack that cuts its parent's (where the swept surface ends behind a
     slow front, or meets the outer surface): in the twisted bar (Fig. 11) such new nodes
     weighed nodes across a crack opened by centimetres and started at Green strains of
-    1-15 (their parents' 0.5). With the parent's cuts, a new node sees one side, as the parent does (§4: new nodes
-    go on the parent's side of every crack). Refreshes the shape functions of the rows whose
-    pairs were cut."""
+    1-15 (their parents' 0.5). With the parent's cuts, a new node sees one side, as the
+    parent does (§4: new nodes go on the parent's side of every crack). Refreshes the shape
+    functions of the rows whose pairs were cut."""
     nodes, nbr = world.nodes, world.neighborhood
     n = nodes.count
     if len(new) == 0 or nbr.pair_count == 0:
