@@ -8,10 +8,15 @@ import hashlib
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from phyxel import Simulation
-from phyxel.fracture import front_stress
+from phyxel.fracture import front_stress, stage
+from phyxel.fracture.control import CrackSettings
+from phyxel.fracture.front import tangents
 from phyxel.fracture.front_stress import ReadingPlaces, read_fronts
+from phyxel.fracture.propagation import smooth_along
+from phyxel.fracture.stage import fracture_stage
 from phyxel.scene import Scene
 
 
@@ -76,14 +81,25 @@ def test_a_sleeping_front_wakes_as_if_its_stress_had_been_read_afresh(monkeypatc
     assert seen["kept"] > 200 and seen["asleep"] > 400
     assert seen["most_crack_nodes"] > 13 and seen["broken_at"] is not None
     kept = _digest(sim)
-    monkeypatch.setattr(ReadingPlaces, "hold", lambda self, world: False)
-    fresh_sim, fresh = _run_until_broken()
+    with monkeypatch.context() as patch:  # where the stress is read found at every update
+        patch.setattr(ReadingPlaces, "hold", lambda self, world: False)
+        fresh_sim, fresh = _run_until_broken()
     assert fresh["kept"] == 0
     assert fresh["broken_at"] == seen["broken_at"]
     assert _digest(fresh_sim) == kept
 
+    def everyone_awake(world):  # every front propagated: a wrongly sleeping one shows
+        reading = read_fronts(world)
+        reading.awake[:] = True
+        return reading
 
-def test_the_reading_places_are_found_again_when_a_front_moves():
+    monkeypatch.setattr(stage, "read_fronts", everyone_awake)
+    awake_sim, awake = _run_until_broken()
+    assert awake["broken_at"] == seen["broken_at"]
+    assert _digest(awake_sim) == kept
+
+
+def test_the_reading_places_are_found_again_when_a_front_or_the_nodes_change():
     sim = Simulation(_notched_bar())
     w = sim._world
     first = read_fronts(w).places
@@ -92,6 +108,13 @@ def test_the_reading_places_are_found_again_when_a_front_moves():
     moved = read_fronts(w).places
     assert moved is not first
     assert np.allclose(moved.nodes, first.nodes + [0.0, -1e-3, 0.0])
+    w.fronts[0].direction = np.tile([0.0, 0.0, 2.0], (w.fronts[0].count, 1))
+    turned = read_fronts(w).places
+    assert turned is not moved  # the probes lie ahead along the new direction
+    assert np.allclose(turned.probes - turned.nodes,
+                       front_stress.AHEAD * turned.spacing[:, None] * [0.0, 0.0, 1.0])
+    w.rest_tree = cKDTree(w.nodes.rest_position)  # new nodes come with a new tree
+    assert read_fronts(w).places is not turned
 
 
 @pytest.mark.parametrize("scale, awake", [(0.5, False), (3.0, True)])
@@ -118,17 +141,13 @@ def test_the_probes_lie_ahead_of_the_crack_nodes():
     assert np.allclose(ahead, front_stress.AHEAD * w.nodes.spacing[closest])
 
 
-def _stuck_notch():
-    """The notched bar's front with γ = 1 and every last direction along the front, under
-    a tension across the notch's plane of three times its thresholds."""
-    from phyxel.fracture.control import CrackSettings
-    from phyxel.fracture.front import tangents
-    from phyxel.fracture.propagation import smooth_along
-
+def _notch_along_itself(history: float):
+    """The notched bar's front with history γ and every last direction along the front,
+    under a tension across the notch's plane of three times its thresholds."""
     sim = Simulation(_notched_bar())
     w = sim._world
     front = w.fronts[0]
-    w.crack_settings[front.crack] = CrackSettings(history=1.0)
+    w.crack_settings[front.crack] = CrackSettings(history=history)
     # the tangent the step is measured against: smoothed as propagate_all documents
     gap = np.linalg.norm(np.diff(front.nodes, axis=0), axis=1).mean()
     smoothing = read_fronts(w).places.smoothing[0]
@@ -142,16 +161,14 @@ def _stuck_notch():
 
 
 def test_a_front_that_cannot_move_along_its_fixed_directions_sleeps_until_they_turn():
-    from phyxel.fracture.stage import fracture_stage
-
-    sim, w, front = _stuck_notch()
+    sim, w, front = _notch_along_itself(history=1.0)
     nodes = front.nodes.copy()
-    fracture_stage(w, sim.time_step)  # awake, above its threshold, but it cannot advance
-    assert w.fronts == [front] and np.array_equal(front.nodes, nodes)
-    assert front.blocked.all() and id(front) in w.still_fronts
-    assert not read_fronts(w).awake.any()  # so it sleeps
-    fracture_stage(w, sim.time_step)
-    assert w.fronts == [front] and np.array_equal(front.nodes, nodes)
+    reading = read_fronts(w)
+    assert reading.active.all() and not reading.awake.any()  # above threshold, yet asleep
+    for _ in range(2):
+        fracture_stage(w, sim.time_step)
+        assert w.fronts == [front] and np.array_equal(front.nodes, nodes)
+        assert not front.active.any()
     # turned across the front, in the notch's plane, its directions move it
     centre = np.array([0.0, 0.06, 0.0])
     outward = front.nodes - centre
@@ -162,3 +179,13 @@ def test_a_front_that_cannot_move_along_its_fixed_directions_sleeps_until_they_t
     grown = np.concatenate([f.nodes for f in w.fronts])
     assert np.linalg.norm(grown - centre, axis=1).max() > \
         np.linalg.norm(nodes - centre, axis=1).max() + 1e-4
+
+
+def test_a_front_whose_directions_follow_the_stress_is_awake_along_itself():
+    """With γ < 1 the stress turns a direction that lies along the front: the same front as
+    above stays awake, and grows."""
+    sim, w, front = _notch_along_itself(history=0.5)
+    nodes = front.nodes.copy()
+    assert read_fronts(w).awake.all()
+    fracture_stage(w, sim.time_step)
+    assert not (len(w.fronts) == 1 and np.array_equal(w.fronts[0].nodes, nodes))

@@ -91,8 +91,6 @@ class World:
     """The node nearest each point where a crack node's stress is read."""
     reading_places: object = None
     """``fracture.front_stress.ReadingPlaces``: where the fronts' stress was last read."""
-    still_fronts: dict = field(default_factory=dict)
-    """Fronts that were awake but could not move, by id (``front_stress.remember_still``)."""
 
     def __post_init__(self):
         if self.pair_cuts is None:

@@ -301,30 +301,81 @@ def _front_activity(nodes, a, b, closed, lam, threshold, smoothing, out_active):
 
 
 @njit
-def fronts_awake(offsets, closed, nodes, lam, threshold, smoothing, out_active, out_awake):
-    """The test ``propagate_fronts`` makes first, for every front f (same arguments):
-    out_active[i] whether node i's smoothed λ reaches its threshold, out_awake[f] whether
-    any node of front f does."""
+def _raw_tangents(nodes, a, b, closed, out):
+    """out (k, 3): the unit tangents (c_{i+1} − c_{i−1}) of the rows a:b of one front,
+    clamped at open ends (0 where two neighbours coincide)."""
+    for i in range(a, b):
+        nxt = i + 1 if i + 1 < b else (a if closed else i)
+        prv = i - 1 if i > a else (b - 1 if closed else i)
+        tx = nodes[nxt, 0] - nodes[prv, 0]
+        ty = nodes[nxt, 1] - nodes[prv, 1]
+        tz = nodes[nxt, 2] - nodes[prv, 2]
+        tn = _norm3(tx, ty, tz)
+        if tn > 0.0:
+            tx, ty, tz = tx / tn, ty / tn, tz / tn
+        else:
+            tx, ty, tz = 0.0, 0.0, 0.0
+        out[i - a, 0], out[i - a, 1], out[i - a, 2] = tx, ty, tz
+
+
+@njit
+def _smoothed_tangents(tangent, closed, passes):
+    """The raw tangents (k, 3) smoothed along the front over ``passes`` and normalised, in
+    place: the tangent a node's step is measured against."""
+    smooth_rows(tangent, closed, passes)
+    for q in range(tangent.shape[0]):
+        tn = _norm3(tangent[q, 0], tangent[q, 1], tangent[q, 2])
+        for c in range(3):
+            tangent[q, c] = tangent[q, c] / tn if tn > 0.0 else 0.0
+
+
+@njit(inline="always")
+def _across(ux, uy, uz, tangent, q):
+    """The sine of the angle between the unit direction u and the unit tangent row q."""
+    along = ux * tangent[q, 0] + uy * tangent[q, 1] + uz * tangent[q, 2]
+    return np.sqrt(max(0.0, 1.0 - along * along))
+
+
+@njit
+def fronts_awake(offsets, closed, nodes, direction, lam, threshold, spacing, smoothing,
+                 history, cap, still_tolerance, out_active, out_awake):
+    """Which fronts ``propagate_fronts`` (same arguments) would move: out_active[i] whether
+    node i's smoothed λ reaches its threshold, out_awake[f] whether front f has such a
+    node that can move farther than still_tolerance[f] [m]. A node cannot when its front's
+    γ is 1 (its direction is its last one, whatever the stress) and that direction lies so
+    nearly along the front that even a capped step, times the sine of the angle to the
+    tangent, stays within the tolerance."""
     for f in range(offsets.shape[0] - 1):
-        out_awake[f] = _front_activity(nodes, offsets[f], offsets[f + 1], closed[f], lam,
-                                       threshold, smoothing[f], out_active)[2]
+        a, b = offsets[f], offsets[f + 1]
+        _, passes, awake = _front_activity(nodes, a, b, closed[f], lam, threshold,
+                                           smoothing[f], out_active)
+        if awake and history[f] >= 1.0:
+            tangent = np.empty((b - a, 3))
+            _raw_tangents(nodes, a, b, closed[f], tangent)
+            _smoothed_tangents(tangent, closed[f], passes)
+            awake = False
+            for i in range(a, b):
+                pn = _norm3(direction[i, 0], direction[i, 1], direction[i, 2])
+                if not out_active[i] or pn <= 0.0:
+                    awake = awake or out_active[i]
+                    continue
+                ux, uy, uz = direction[i, 0] / pn, direction[i, 1] / pn, direction[i, 2] / pn
+                mn = _norm3(ux, uy, uz)
+                ux, uy, uz = ux / mn, uy / mn, uz / mn
+                awake = awake or _across(ux, uy, uz, tangent, i - a) * cap * spacing[i] \
+                    > still_tolerance[f]
+        out_awake[f] = awake
 
 
 @njit
 def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshold, spacing,
-                     smoothing, speed, history, dt, cap, still, out_old, out_active,
-                     out_blocked):
+                     smoothing, speed, history, dt, cap, out_old, out_active):
     """One propagation step of every front f, the rows offsets[f]:offsets[f+1] of the flat
     arrays (``propagation.propagate_all`` documents the rule): nodes, direction and travel
     (k, 3), (k, 3), (k,) are updated in place, out_old gets the old positions and
     out_active whether a node's smoothed λ reached its threshold. lam, v : the principal
     stress and direction per node; spacing : local node spacing; per front: closed,
-    smoothing length, speed factor α, history γ; cap : the step cap in node spacings.
-    out_blocked[i] (left as it is for a front with no active node): whether node i cannot
-    move more than ``still[f]`` [m] whatever its stress, as long as its front and its last
-    direction stay as they are: its front's γ is 1 (its direction is its last one) and
-    that direction lies so nearly along the front that even a capped step, times the sine
-    of the angle to the tangent, stays within ``still[f]``."""
+    smoothing length, speed factor α, history γ; cap : the step cap in node spacings."""
     for f in range(offsets.shape[0] - 1):
         a, b = offsets[f], offsets[f + 1]
         k = b - a
@@ -345,22 +396,12 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             centre[c] /= k
         unit = np.empty((k, 3))
         tangent = np.empty((k, 3))
+        _raw_tangents(nodes, a, b, closed[f], tangent)
         for i in range(a, b):
-            # the tangent (c_{i+1} − c_{i−1}), clamped at open ends
-            nxt = i + 1 if i + 1 < b else (a if closed[f] else i)
-            prv = i - 1 if i > a else (b - 1 if closed[f] else i)
-            tx = nodes[nxt, 0] - nodes[prv, 0]
-            ty = nodes[nxt, 1] - nodes[prv, 1]
-            tz = nodes[nxt, 2] - nodes[prv, 2]
-            tn = _norm3(tx, ty, tz)
-            if tn > 0.0:
-                tx, ty, tz = tx / tn, ty / tn, tz / tn
-            else:
-                tx, ty, tz = 0.0, 0.0, 0.0
+            tx, ty, tz = tangent[i - a, 0], tangent[i - a, 1], tangent[i - a, 2]
             dx = v[i, 1] * tz - v[i, 2] * ty
             dy = v[i, 2] * tx - v[i, 0] * tz
             dz = v[i, 0] * ty - v[i, 1] * tx
-            tangent[i - a, 0], tangent[i - a, 1], tangent[i - a, 2] = tx, ty, tz
             if _norm3(direction[i, 0], direction[i, 1], direction[i, 2]) > 0.0:
                 ax, ay, az = direction[i, 0], direction[i, 1], direction[i, 2]
             else:  # a new loop grows outwards
@@ -370,11 +411,7 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
                 dx, dy, dz = -dx, -dy, -dz
             unit[i - a, 0], unit[i - a, 1], unit[i - a, 2] = dx, dy, dz
         smooth_rows(unit, closed[f], passes)
-        smooth_rows(tangent, closed[f], passes)  # over the same length as the direction
-        for q in range(k):
-            tn = _norm3(tangent[q, 0], tangent[q, 1], tangent[q, 2])
-            for c in range(3):
-                tangent[q, c] = tangent[q, c] / tn if tn > 0.0 else 0.0
+        _smoothed_tangents(tangent, closed[f], passes)  # over the same length as the direction
         for i in range(a, b):
             q = i - a
             un = _norm3(unit[q, 0], unit[q, 1], unit[q, 2])
@@ -396,10 +433,7 @@ def propagate_fronts(offsets, closed, nodes, direction, travel, lam, v, threshol
             # a node advances the crack only across the front: moving along the front's
             # tangent t it cuts nothing. It keeps its direction, its (capped) step times the
             # sine of the angle to t: a node running along its front stops
-            along = ux * tangent[q, 0] + uy * tangent[q, 1] + uz * tangent[q, 2]
-            across = np.sqrt(max(0.0, 1.0 - along * along))
-            out_blocked[i] = history[f] >= 1.0 and pn > 0.0 and \
-                across * cap * spacing[i] <= still[f]
+            across = _across(ux, uy, uz, tangent, q)
             sx, sy, sz = dx * dt, dy * dt, dz * dt
             length = _norm3(sx, sy, sz)
             scale = across * min(1.0, cap * spacing[i] / max(length, 1e-300))

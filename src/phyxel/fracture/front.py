@@ -40,10 +40,6 @@ class CrackFront:
     travel: np.ndarray = field(default=None)  # type: ignore[assignment]
     ends: np.ndarray = field(default=None)  # type: ignore[assignment]
     base: np.ndarray = field(default=None)  # type: ignore[assignment]
-    blocked: np.ndarray | None = field(default=None, repr=False, compare=False)
-    """(k,) bool or None, set by the last propagation: the nodes that cannot move whatever
-    their stress while the front and its directions stay as they are
-    (``_kernels.propagate_fronts``; ``front_stress`` lets such a front sleep)."""
 
     def __post_init__(self):
         self.nodes = np.asarray(self.nodes, float).reshape(-1, 3)

@@ -4,25 +4,23 @@ A crack node's stress is read from the nodes visible to it, a little ahead of th
 (AHEAD local node spacings along its last propagation direction): the stress ahead of a
 tip governs its growth, while the faces just behind it are relaxed. A node whose λ,
 smoothed along its front, stays below its threshold does not move (crack arrest). A front
-none of whose nodes reaches its threshold is *asleep*: the stage leaves it as it is, and
-propagates, steers and classifies only the fronts that are awake.
+that would not move is *asleep*: the stage leaves it as it is (its nodes count as
+arrested) and steers, propagates and classifies only the fronts that are awake.
+
+A front with γ = 1 keeps each node's last direction whatever the stress, and a node whose
+direction lies along its front does not advance (``propagation.propagate_all``): such
+nodes cannot move even above their threshold, and a front with no other node above it
+sleeps too. Fig. 12's painted crack ends in one: a straight edge through the slab whose 8
+nodes point along it, above their threshold for the rest of the run.
 
 Once its cracks have stopped, a breaking body spends most fracture updates finding that
-nothing moves. Where the stress is read (``ReadingPlaces``: the probes, the nodes nearest
-the crack nodes, the smoothing lengths) depends only on the fronts and the nodes' rest
-positions, so it is kept while both stay as they are, and such an update reads the
-stress, the thresholds and the smoothed λ in three kernels.
+nothing moves. Where the stress is read (``ReadingPlaces``) depends only on the fronts and
+on the nodes' rest positions, so it is kept while both stay as they are, and such an
+update reads the stress, the thresholds and the smoothed λ in three kernels.
 
-A front sleeps too when its only nodes above their threshold cannot move whatever their
-stress (``CrackFront.blocked``): with γ = 1 a node keeps its last direction for good, and
-one whose direction lies along its front does not advance (``propagation.propagate_all``).
-Fig. 12's painted crack ends in such a front: a straight edge through the slab whose nodes
-point along it, above their threshold for the rest of the run. That lasts as long as the
-front and its directions stay as they were (``remember_still``).
-
-A painted front is steered (``painted_guide.steer``) only when it is awake: its last
-direction is turned onto the painted surface before it is used, not again at every update
-while it sleeps.
+A painted front is steered (``painted_guide.steer``) only when awake: its last direction
+is turned onto the painted surface before it is used, not again at every update while it
+sleeps. (Steering a direction it steered already changes it only by rounding.)
 """
 
 from __future__ import annotations
@@ -32,15 +30,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from phyxel.fracture import _kernels
-from phyxel.fracture.control import fracture_stress, front_thresholds, threshold_at
+from phyxel.fracture.control import fracture_stress, front_speeds, front_thresholds, threshold_at
 from phyxel.fracture.front import CrackFront, principal_stress
+from phyxel.fracture.propagation import STEP_CAP
 from phyxel.fracture.stress import sample_stress
 
-__all__ = ["AHEAD", "FrontStress", "ReadingPlaces", "probe_directions", "read_fronts",
-           "remember_still"]
+__all__ = ["AHEAD", "STILL", "FrontStress", "ReadingPlaces", "crack_spacing", "probe_directions",
+           "read_fronts"]
 
 AHEAD = 0.5
 """Where the stress of a crack node is measured: this many local node spacings ahead."""
+STILL = 1e-4
+"""A front whose nodes move less than this many snapping distances d has not moved."""
+
+
+def crack_spacing(world, front: CrackFront) -> float:
+    """The snapping distance d of ``front`` [m]: the surfel spacing of its crack's body."""
+    return float(world.model.crack_spacing[world.sheets[world.crack_sheets[front.crack]].body])
 
 
 def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -61,11 +67,19 @@ def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @dataclass
 class ReadingPlaces:
-    """Where the stress of ``fronts`` is read: the probes (k, 3) ahead of their crack nodes,
-    the node nearest each crack node (k,), its local node spacing (k,), and per front its
-    rows (``offsets`` (f + 1,)), whether it is closed and the length its λ is smoothed over
-    (its mean node spacing) [m]. Kept with copies of the fronts' nodes and directions and
-    the rest-space KD-tree they were found in, to tell whether they still hold."""
+    """Where the stress of ``fronts`` is read, and what reading it needs.
+
+    nodes, direction : (k, 3) float64 copies of the fronts' crack nodes [m] and last
+    directions, concatenated (to tell whether they moved); probes : (k, 3) float64 the
+    points [m] where the stress is read, AHEAD spacings ahead; closest : (k,) int64 the node
+    nearest each crack node; spacing : (k,) float64 its local node spacing [m]; offsets :
+    (f + 1,) int64 each front's rows; closed : (f,) bool; smoothing : (f,) float64 the
+    length [m] each front's λ is smoothed over (its mean node spacing); tree : the
+    rest-space KD-tree of the nodes they were found among. Every change of the nodes' rest
+    positions, spacings or count comes with a new tree (``sampling.rebuild``), so the tree
+    tells whether the nodes are the same. ``textured_for``, ``textured`` : the nodes whose
+    material and body the textured thresholds at the crack nodes were read for, and those
+    thresholds [Pa] (``textured_thresholds``)."""
 
     fronts: list[CrackFront]
     nodes: np.ndarray
@@ -77,21 +91,12 @@ class ReadingPlaces:
     closed: np.ndarray
     smoothing: np.ndarray
     tree: object
-    textured: tuple | None = None
-    """(nearest (k,), threshold_at there (k,)): the textured material thresholds at the crack
-    nodes, with the nodes whose material they were read for."""
-
-    def textured_thresholds(self, world, nearest: np.ndarray) -> np.ndarray:
-        """``control.threshold_at`` the crack nodes, for the material and body of the nodes
-        ``nearest`` (k,); kept while those stay the same."""
-        if self.textured is None or not np.array_equal(self.textured[0], nearest):
-            nodes = world.nodes
-            self.textured = (nearest, threshold_at(world.model, self.nodes, nodes.body[nearest],
-                                                   nodes.material[nearest]))
-        return self.textured[1]
+    textured_for: np.ndarray | None = None
+    textured: np.ndarray | None = None
 
     @classmethod
     def of(cls, world) -> ReadingPlaces:
+        """The reading places of the world's fronts (at least one) as they are now."""
         fronts, nodes = list(world.fronts), world.nodes
         points, away, closest = probe_directions(world)
         spacing = nodes.spacing[closest]
@@ -113,22 +118,35 @@ class ReadingPlaces:
         return np.array_equal(np.concatenate([f.nodes for f in fronts]), self.nodes) and \
             np.array_equal(np.concatenate([f.direction for f in fronts]), self.direction)
 
+    def textured_thresholds(self, world, nearest: np.ndarray) -> np.ndarray:
+        """``control.threshold_at`` the crack nodes, for the material and body of the nodes
+        ``nearest`` (k,); kept while those stay the same."""
+        if self.textured_for is None or not np.array_equal(self.textured_for, nearest):
+            nodes = world.nodes
+            self.textured_for = nearest
+            self.textured = threshold_at(world.model, self.nodes, nodes.body[nearest],
+                                         nodes.material[nearest])
+        return self.textured
+
 
 @dataclass
 class FrontStress:
-    """The stress read at every crack node (k, 6) [Pa], the node its reading is anchored
-    to (k,) (the probe's nearest node that covers it, else the crack node's nearest), the
-    threshold (k,) [Pa], whether its smoothed λ reaches it (k,), and per front whether any
-    of its nodes does (``awake`` (f,)); ``places`` says where it was read."""
+    """The fronts' reading: the stress at every crack node (k, 6) [Pa]; the node each
+    reading is anchored to (k,) (the probe's nearest node that covers it, else the crack
+    node's nearest); the threshold (k,) [Pa]; whether each node's smoothed λ reaches it
+    (k,); per front whether it would move (``awake`` (f,)), its speed factor α and history
+    γ (f,); the principal stress λ (k,) and its direction v (k, 3); and ``places``, where it
+    was read."""
 
     stress: np.ndarray
     nearest: np.ndarray
     threshold: np.ndarray
     active: np.ndarray
     awake: np.ndarray
-    places: ReadingPlaces
+    speeds: np.ndarray
+    histories: np.ndarray
     principal: tuple[np.ndarray, np.ndarray]
-    """λ (k,) and v (k, 3), the largest principal stress and its direction."""
+    places: ReadingPlaces
 
     def rows(self, fronts: np.ndarray) -> np.ndarray:
         """The crack-node rows of the fronts ``fronts`` (indices), in order."""
@@ -138,8 +156,9 @@ class FrontStress:
 
 
 def read_fronts(world) -> FrontStress:
-    """The stress at the world's crack fronts (§3.2), and which of them it wakes; where it
-    is read is found again only if the fronts or the nodes changed since the last call."""
+    """The stress at the world's crack fronts (at least one, §3.2), and which of them would
+    move; where it is read is found again only if the fronts or the nodes changed since
+    the last call."""
     places = world.reading_places
     if places is None or not places.hold(world):
         places = world.reading_places = ReadingPlaces.of(world)
@@ -150,43 +169,14 @@ def read_fronts(world) -> FrontStress:
     nearest = np.where(anchor >= 0, anchor, places.closest)
     threshold = front_thresholds(world, places.fronts, nearest,
                                  places.textured_thresholds(world, nearest))
+    speeds, histories = front_speeds(world, places.fronts,
+                                     nodes.material[nearest[places.offsets[:-1]]])
     lam, v = principal_stress(stress)
     active = np.zeros(len(nearest), bool)
     awake = np.zeros(len(places.fronts), bool)
-    _kernels.fronts_awake(places.offsets, places.closed, places.nodes, lam, threshold,
-                          places.smoothing, active, awake)
-    alive = {id(f) for f in places.fronts}
-    still = world.still_fronts = {k: v for k, v in world.still_fronts.items() if k in alive}
-    for index in np.flatnonzero(awake):
-        kept = still.get(id(places.fronts[index]))
-        if kept is not None and kept.holds(places.fronts[index]):
-            rows = slice(places.offsets[index], places.offsets[index + 1])
-            awake[index] = bool((active[rows] & ~kept.blocked).any())
-    return FrontStress(stress, nearest, threshold, active, awake, places, (lam, v))
-
-
-@dataclass
-class _Still:
-    """A front that stayed where it was although awake, as it was then, and its nodes that
-    could not move (``CrackFront.blocked``)."""
-
-    front: CrackFront
-    nodes: np.ndarray
-    direction: np.ndarray
-    blocked: np.ndarray
-
-    def holds(self, front: CrackFront) -> bool:
-        return front is self.front and np.array_equal(front.nodes, self.nodes) and \
-            np.array_equal(front.direction, self.direction)
-
-
-def remember_still(world, fronts: list[CrackFront]) -> None:
-    """After an update: ``fronts`` were awake but did not move. Those with nodes that cannot
-    move are remembered: while they stay as they are and no other node of theirs reaches
-    its threshold, they sleep."""
-    for f in fronts:
-        if f.blocked is not None and f.blocked.any():
-            world.still_fronts[id(f)] = _Still(f, f.nodes.copy(), f.direction.copy(),
-                                               f.blocked.copy())
-        else:
-            world.still_fronts.pop(id(f), None)
+    tolerance = np.array([STILL * crack_spacing(world, f) for f in places.fronts])
+    _kernels.fronts_awake(places.offsets, places.closed, places.nodes, places.direction, lam,
+                          threshold, places.spacing, places.smoothing, histories, STEP_CAP,
+                          tolerance, active, awake)
+    return FrontStress(stress, nearest, threshold, active, awake, speeds, histories, (lam, v),
+                       places)

@@ -175,10 +175,10 @@ def painted_candidates(world, painted, S: np.ndarray):
     # the points surely near a crack already (within the smallest gap of any body: the
     # crack surfaces only grow) are out before any stress is read; once the painted paths
     # are cut, that is all of them
-    open_ = ~painted.blocked & ~_near_cracks(
+    candidate = ~painted.blocked & ~_near_cracks(
         world, painted, np.arange(painted.count),
         np.full(painted.count, PAINTED_GAP * float(np.min(world.model.crack_spacing))))
-    if not open_.any():
+    if not candidate.any():
         return None
     limit = painted.threshold[painted.curve]
     bound = _bound(S)
@@ -190,7 +190,7 @@ def painted_candidates(world, painted, S: np.ndarray):
         values = np.where(inside, bound[np.where(inside, painted.indices, 0)], 0.0)
         near_max[filled] = np.maximum(
             np.maximum.reduceat(values, painted.offsets[:-1][filled]), 0.0)
-    rows = np.flatnonzero((near_max > limit) & open_)
+    rows = np.flatnonzero((near_max > limit) & candidate)
     if len(rows) == 0:
         return None
     stress, anchor = sample_stress(world.rest_tree, world.neighborhood, nodes.rest_position,

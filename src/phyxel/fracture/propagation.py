@@ -94,7 +94,7 @@ def propagate(front: CrackFront, stress: np.ndarray, threshold: np.ndarray, dt: 
 
 def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.ndarray,
                   dt: float, speed_factor, history, spacing: np.ndarray,
-                  smoothing, still=None, principal=None) -> list[np.ndarray]:
+                  smoothing, principal=None) -> list[np.ndarray]:
     """``propagate`` for several fronts at once, in one kernel over their concatenated
     nodes (stress, threshold, spacing: per node, in front order; speed_factor, history,
     smoothing: per front). Returns each front's old positions.
@@ -108,10 +108,6 @@ def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.nd
     tangent (smoothed as d̂): a node advances the crack only across its front, and one
     that runs along it (γ = 1 keeps a direction for good, while the front may turn to lie
     along it) stops instead of sliding on. ū itself is kept as the last direction.
-
-    still (per front, default 0) [m]: a move that counts as none. Each front's ``blocked``
-    marks the nodes that cannot move farther whatever their stress while the front and
-    its directions stay as they are (γ = 1 and a direction along the front).
     principal: (λ (k,), v (k, 3)) of ``stress`` (``front.principal_stress``), if known."""
     if not fronts:
         return []
@@ -124,19 +120,15 @@ def propagate_all(fronts: list[CrackFront], stress: np.ndarray, threshold: np.nd
     lam, v = principal_stress(stress) if principal is None else principal
     old = np.empty_like(nodes)
     active = np.zeros(len(nodes), bool)
-    blocked = np.zeros(len(nodes), bool)
     _kernels.propagate_fronts(offsets, np.array([f.closed for f in fronts], bool), nodes,
                               direction, travel, lam, np.ascontiguousarray(v),
                               np.asarray(threshold, float), np.asarray(spacing, float),
                               np.asarray(smoothing, float), np.asarray(speed_factor, float),
-                              np.asarray(history, float), float(dt), STEP_CAP,
-                              np.zeros(len(fronts)) if still is None
-                              else np.asarray(still, float), old, active, blocked)
+                              np.asarray(history, float), float(dt), STEP_CAP, old, active)
     olds = []
     for f, a, b in zip(fronts, offsets[:-1], offsets[1:], strict=True):
         olds.append(old[a:b])
         f.active = active[a:b]
-        f.blocked = blocked[a:b]
         if f.count >= 2 and f.active.any():
             f.nodes, f.direction, f.travel = nodes[a:b], direction[a:b], travel[a:b]
     return olds

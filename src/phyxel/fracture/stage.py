@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture.control import (
-    front_speeds,
     register_crack,
 )
 from phyxel.fracture.crack_index import CrackIndex
@@ -26,7 +25,7 @@ from phyxel.fracture.front import (
     resampling_changes,
     sweep_triangles,
 )
-from phyxel.fracture.front_stress import read_fronts, remember_still
+from phyxel.fracture.front_stress import STILL, crack_spacing, read_fronts
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.painted_guide import follow as follow_painted
 from phyxel.fracture.painted_guide import steer as steer_painted
@@ -109,7 +108,7 @@ def _body_of(world, front: CrackFront) -> int:
 
 
 def _radius(world, front: CrackFront) -> float:
-    return float(world.model.crack_spacing[_body_of(world, front)])
+    return crack_spacing(world, front)
 
 
 def all_cracks(world) -> CrackIndex:
@@ -120,37 +119,33 @@ def all_cracks(world) -> CrackIndex:
 
 
 def _advance_fronts(world, dt: float, work: _StepWork) -> None:
-    model, nodes = world.model, world.nodes
+    model = world.model
     reading = read_fronts(world)
-    everyone = world.fronts
+    all_fronts = world.fronts
     awake = np.flatnonzero(reading.awake)
-    for index in np.flatnonzero(~reading.awake):  # asleep: they stay as they are
-        everyone[index].active = np.zeros(everyone[index].count, bool)
+    for index in np.flatnonzero(~reading.awake):  # asleep: they stay as they are, arrested
+        all_fronts[index].active = np.zeros(all_fronts[index].count, bool)
     if len(awake) == 0:
         return
-    fronts = [everyone[i] for i in awake]
+    fronts = [all_fronts[i] for i in awake]
     rows = reading.rows(awake)
-    nearest, spacing = reading.nearest[rows], reading.places.spacing[rows]
-    sizes = np.array([f.count for f in fronts], np.int64)
-    first = np.cumsum(sizes) - sizes
-    speeds, histories = front_speeds(world, fronts, nodes.material[nearest[first]])
-    smoothing = reading.places.smoothing[awake]  # each front's mean node spacing
+    spacing, histories = reading.places.spacing[rows], reading.histories[awake]
     stress, guide = steer_painted(world, fronts, reading.stress[rows], spacing, histories)
-    tolerance = [1e-4 * _radius(world, f) for f in fronts]  # a move that counts as none
     lam, v = reading.principal
-    olds = propagate_all(fronts, stress, reading.threshold[rows], dt, speeds, histories,
-                         spacing, smoothing, tolerance, (lam[rows], v[rows]))
+    travels = [f.travel.copy() for f in fronts]
+    olds = propagate_all(fronts, stress, reading.threshold[rows], dt, reading.speeds[awake],
+                         histories, spacing, reading.places.smoothing[awake],
+                         (lam[rows], v[rows]))
     follow_painted(world, fronts, guide, spacing)
     # fronts whose nodes did not move stay as they are (a front whose nodes run along it
     # does not advance: propagate_all), else their end nodes, swept to beyond the boundary
     # (_set_targets), would add triangles at every step
-    still = np.ones(len(everyone), bool)
-    for index, f, o, tol in zip(awake, fronts, olds, tolerance, strict=True):
-        still[index] = not f.active.any() or not _moved(f, o, tol)
-        if still[index]:
-            f.nodes = o  # not even a sub-tolerance drift, which would add up unswept
-    remember_still(world, [everyone[i] for i in awake if still[i]])
-    kept = [f for f, s in zip(everyone, still, strict=True) if s]
+    still = np.ones(len(all_fronts), bool)
+    for index, f, o, travel in zip(awake, fronts, olds, travels, strict=True):
+        still[index] = not f.active.any() or not _moved(f, o, STILL * _radius(world, f))
+        if still[index]:  # not even a sub-tolerance drift, which would add up unswept (and
+            f.nodes, f.travel = o, travel  # its travel, unsampled)
+    kept = [f for f, s in zip(all_fronts, still, strict=True) if s]
     moving = [(f, o) for index, f, o in zip(awake, fronts, olds, strict=True)
               if not still[index]]
     if not moving:
