@@ -129,6 +129,9 @@ def rebuild_derived(world, changed: np.ndarray, surfel_rows: np.ndarray | None =
     world.buffers.stab_coef[:] = stabilization
     world.contact_force = np.zeros((n, 3))
     world.scratch = None
+    # a new tree, always: the fracture stage's caches (fracture.front_stress.ReadingPlaces,
+    # fracture.nearest.NearestNodes) hold while the tree is theirs, so every change of the
+    # nodes' rest positions, spacings or count must come through here
     world.rest_tree = cKDTree(X)
     _rebuild_embedding(world, changed, surfel_rows, cracks)
 
