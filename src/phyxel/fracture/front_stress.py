@@ -35,8 +35,8 @@ from phyxel.fracture.front import CrackFront, principal_stress
 from phyxel.fracture.propagation import STEP_CAP
 from phyxel.fracture.stress import sample_stress
 
-__all__ = ["AHEAD", "STILL", "FrontStress", "ReadingPlaces", "crack_spacing", "probe_directions",
-           "read_fronts"]
+__all__ = ["AHEAD", "STILL", "FrontStress", "ReadingPlaces", "crack_body", "crack_spacing",
+           "probe_directions", "read_fronts"]
 
 AHEAD = 0.5
 """Where the stress of a crack node is measured: this many local node spacings ahead."""
@@ -44,9 +44,14 @@ STILL = 1e-4
 """A front whose nodes move less than this many snapping distances d has not moved."""
 
 
+def crack_body(world, front: CrackFront) -> int:
+    """The body the crack of ``front`` cuts."""
+    return world.sheets[world.crack_sheets[front.crack]].body
+
+
 def crack_spacing(world, front: CrackFront) -> float:
     """The snapping distance d of ``front`` [m]: the surfel spacing of its crack's body."""
-    return float(world.model.crack_spacing[world.sheets[world.crack_sheets[front.crack]].body])
+    return float(world.model.crack_spacing[crack_body(world, front)])
 
 
 def probe_directions(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -15,9 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from phyxel.fracture.control import (
-    register_crack,
-)
+from phyxel.fracture.control import register_crack
 from phyxel.fracture.crack_index import CrackIndex
 from phyxel.fracture.front import (
     CrackFront,
@@ -25,7 +23,7 @@ from phyxel.fracture.front import (
     resampling_changes,
     sweep_triangles,
 )
-from phyxel.fracture.front_stress import STILL, crack_spacing, read_fronts
+from phyxel.fracture.front_stress import STILL, crack_body, crack_spacing, read_fronts
 from phyxel.fracture.initiation import Site, find_sites, new_front
 from phyxel.fracture.painted_guide import follow as follow_painted
 from phyxel.fracture.painted_guide import steer as steer_painted
@@ -103,14 +101,6 @@ def fracture_stage(world, dt: float) -> None:
 
 
 # --- propagation and topology -------------------------------------------------------------
-def _body_of(world, front: CrackFront) -> int:
-    return world.sheets[world.crack_sheets[front.crack]].body
-
-
-def _radius(world, front: CrackFront) -> float:
-    return crack_spacing(world, front)
-
-
 def all_cracks(world) -> CrackIndex:
     """Every crack's triangles in one search structure, kept up to date as they grow."""
     if world.crack_set is None:
@@ -142,7 +132,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     # (_set_targets), would add triangles at every step
     still = np.ones(len(all_fronts), bool)
     for index, f, o, travel in zip(awake, fronts, olds, travels, strict=True):
-        still[index] = not f.active.any() or not _moved(f, o, STILL * _radius(world, f))
+        still[index] = not f.active.any() or not _moved(f, o, STILL * crack_spacing(world, f))
         if still[index]:  # not even a sub-tolerance drift, which would add up unswept (and
             f.nodes, f.travel = o, travel  # its travel, unsampled)
     kept = [f for f, s in zip(all_fronts, still, strict=True) if s]
@@ -151,8 +141,8 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     if not moving:
         return
     fronts, olds = [f for f, _ in moving], [o for _, o in moving]
-    snap = np.array([_radius(world, f) for f in fronts])
-    moves = classify(fronts, olds, lambda f: model.bodies[_body_of(world, f)],
+    snap = np.array([crack_spacing(world, f) for f in fronts])
+    moves = classify(fronts, olds, lambda f: model.bodies[crack_body(world, f)],
                      all_cracks(world), snap, gradient_step=1e-3 * float(snap.min()))
     _set_targets(world, moves, snap)
     for move, d in zip(moves, snap, strict=True):
@@ -198,7 +188,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     for crack, triangles in joints:
         _add_triangles(world, crack, triangles, work)
     # only the fronts resampling would change (an arrested front was resampled already)
-    changes = resampling_changes(kept, np.array([_radius(world, f) for f in kept]))
+    changes = resampling_changes(kept, np.array([crack_spacing(world, f) for f in kept]))
     world.fronts = [_resampled(world, f, work) if change else f
                     for f, change in zip(kept, changes, strict=True)]
     if work.points:
@@ -234,7 +224,7 @@ def _sweeps(front: CrackFront, pieces: list, leaves: bool, snap: float) -> bool:
 def _settle(world, front: CrackFront, work: _StepWork) -> None:
     """Sweep the front's surface up to its nodes (from ``front.base``), its boundary end
     nodes a little beyond the boundary as in every sweep (``_set_targets``)."""
-    d = _radius(world, front)
+    d = crack_spacing(world, front)
     if not _swept_any(front.base, front.nodes, front.closed, 1e-4 * d):
         return
     nodes, k = front.nodes, front.count
@@ -244,7 +234,7 @@ def _settle(world, front: CrackFront, work: _StepWork) -> None:
         rows = np.array([r for r, e in ((0, front.ends[0]), (k - 1, front.ends[1])) if e < 0],
                         np.int64)
         if len(rows):
-            target[rows] = _beyond(world.model.bodies[_body_of(world, front)], target[rows], d)
+            target[rows] = _beyond(world.model.bodies[crack_body(world, front)], target[rows], d)
             # beside each such end, as a split's (``topology.split``): its inner neighbour,
             # the end node on the boundary and its target beyond it
             inner = np.where(rows == 0, 1, k - 2)
@@ -298,7 +288,7 @@ def _set_targets(world, moves: list, snap: np.ndarray) -> None:
     bodies: dict[int, list[int]] = {}
     for index, (move, rows) in enumerate(zip(moves, at_boundary, strict=True)):
         if len(rows):
-            bodies.setdefault(_body_of(world, move.front), []).append(index)
+            bodies.setdefault(crack_body(world, move.front), []).append(index)
     for body, members in bodies.items():
         points = np.concatenate([moves[i].target[at_boundary[i]] for i in members])
         steps = np.concatenate([np.full(len(at_boundary[i]), snap[i]) for i in members])
@@ -324,7 +314,7 @@ def _resampled(world, front: CrackFront, work: _StepWork) -> CrackFront:
     """The front resampled at its surfel spacing, the patches between its old and new
     polylines added to its crack's surface."""
     patches: list = []
-    out = resample_front(front, _radius(world, front), patches=patches)
+    out = resample_front(front, crack_spacing(world, front), patches=patches)
     _add_triangles(world, front.crack, np.asarray(patches, float).reshape(-1, 3, 3), work)
     return out
 
@@ -468,7 +458,7 @@ def _adapt(world, work: _StepWork) -> None:
                      swept, tested, world.pair_cuts)
     nodes.threshold[near] = np.inf  # the fronts own the growth here (§3.2)
     world.pending_cuts.add(work.triangles, work.cracks)
-    radii = [_radius(world, f) for f in world.fronts]
+    radii = [crack_spacing(world, f) for f in world.fronts]
     emitting = [(f, r) for f, r in zip(world.fronts, radii, strict=True)
                 if f.count and f.travel.max() >= r]
     emit_surfels(world, [f for f, _ in emitting], [r for _, r in emitting],
