@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from phyxel.contact import _kernels
 from phyxel.contact.surfel_grid import surfel_planes
@@ -269,13 +270,33 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
         radius = float(np.linalg.norm(new_triangles - centres[:, None], axis=2).max(initial=0.0))
         beyond = float(nodes.spacing.max()) + radius
         grid = node_grid(nodes.rest_position, max(reach, beyond))  # one grid for both
-        dirty |= nodes_near(nodes.rest_position, new_surfels, reach, grid=grid)[0]
-        dirty |= nodes_near(nodes.rest_position, centres, beyond, grid=grid)[0]
+        # within the largest reach first, then within each node's own: its planes come from
+        # the surfels within SURFEL_SEARCH of its spacing and the crack triangles nearer than
+        # its spacing (_surface_planes), and the spacing grows inwards (in the twisted bar
+        # of Fig. 11, the largest reach marked 650 of 2,456 nodes a step)
+        dirty |= _within_own_reach(nodes.rest_position, new_surfels, SURFEL_SEARCH * nodes.spacing,
+                                   nodes_near(nodes.rest_position, new_surfels, reach,
+                                              grid=grid)[0])
+        dirty |= _within_own_reach(nodes.rest_position, centres, nodes.spacing + radius,
+                                   nodes_near(nodes.rest_position, centres, beyond,
+                                              grid=grid)[0])
     rows = np.flatnonzero(dirty)
     if len(rows) == 0:
         return False
     _surface_planes(world, rows, depth, normal)
     return True
+
+
+def _within_own_reach(X: np.ndarray, points: np.ndarray, reach: np.ndarray,
+                      candidates: np.ndarray) -> np.ndarray:
+    """(n,) bool: the nodes among ``candidates`` (n,) bool whose nearest of ``points``
+    (m, 3) lies within their own ``reach`` (n,) [m]."""
+    rows = np.flatnonzero(candidates)
+    out = np.zeros(len(X), bool)
+    if len(rows) and len(points):
+        distance, _ = cKDTree(points).query(X[rows])
+        out[rows[distance <= reach[rows]]] = True
+    return out
 
 
 def _triangle_counts(world) -> list[int]:
