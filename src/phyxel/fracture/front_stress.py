@@ -41,7 +41,8 @@ __all__ = ["AHEAD", "STILL", "FrontStress", "ReadingPlaces", "crack_body", "crac
 AHEAD = 0.5
 """Where the stress of a crack node is measured: this many local node spacings ahead."""
 STILL = 1e-4
-"""A front whose nodes move less than this many snapping distances d has not moved."""
+"""A node that moves less than this many snapping distances d has not moved: its front
+stays as it was and sweeps no triangle there (``stage``)."""
 
 
 def crack_body(world, front: CrackFront) -> int:

@@ -148,7 +148,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
     for move, d in zip(moves, snap, strict=True):
         front = move.front
         leaves = bool(move.outside[1:-1].any())
-        if not leaves and not _swept_any(move.old, move.target, front.closed, 1e-4 * d):
+        if not leaves and not _swept_any(move.old, move.target, front.closed, STILL * d):
             kept.append(front)  # arrested: nothing changes, not even its end nodes
             front.nodes = move.old
             continue
@@ -160,7 +160,7 @@ def _advance_fronts(world, dt: float, work: _StepWork) -> None:
             work.points.append(move.old)
             work.last.append(leaving)
             _add_triangles(world, front.crack, sweep_triangles(base, move.target, front.closed,
-                                                               tolerance=1e-4 * d), work)
+                                                               tolerance=STILL * d), work)
             _add_triangles(world, front.crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
             for piece in pieces:
                 piece.base = piece.nodes.copy()
@@ -225,7 +225,7 @@ def _settle(world, front: CrackFront, work: _StepWork) -> None:
     """Sweep the front's surface up to its nodes (from ``front.base``), its boundary end
     nodes a little beyond the boundary as in every sweep (``_set_targets``)."""
     d = crack_spacing(world, front)
-    if not _swept_any(front.base, front.nodes, front.closed, 1e-4 * d):
+    if not _swept_any(front.base, front.nodes, front.closed, STILL * d):
         return
     nodes, k = front.nodes, front.count
     target = nodes.copy()
@@ -240,7 +240,7 @@ def _settle(world, front: CrackFront, work: _StepWork) -> None:
             inner = np.where(rows == 0, 1, k - 2)
             patches = np.stack([nodes[inner], nodes[rows], target[rows]], axis=1)
     _add_triangles(world, front.crack, sweep_triangles(front.base, target, front.closed,
-                                                       tolerance=1e-4 * d), work)
+                                                       tolerance=STILL * d), work)
     _add_triangles(world, front.crack, patches, work)
     front.base = nodes.copy()
 
@@ -390,7 +390,7 @@ def _start_crack(world, site: Site, cracks: CrackIndex, work: _StepWork,
                     np.array([spacing]), gradient_step=1e-3 * spacing)[0]
     _set_targets(world, [move], np.array([spacing]))  # the fan from the centre to the ring
     _add_triangles(world, crack, sweep_triangles(move.old, move.target, front.closed,
-                                                 tolerance=1e-4 * spacing), work)
+                                                 tolerance=STILL * spacing), work)
     ends: list = []
     pieces = [p for p in split(move, ends) if not contracted(p, spacing)]
     _add_triangles(world, crack, np.asarray(ends, float).reshape(-1, 3, 3), work)
