@@ -3,16 +3,20 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from phyxel.integrate import timestep
 from phyxel.integrate.leapfrog import drift, kick
 from phyxel.mechanics.forces import (
     ForceBuffers,
     compute_internal_forces,
     stabilization_coefficients,
 )
+from phyxel.mls import neighborhood
 from phyxel.mls.neighborhood import build_neighborhood
 from phyxel.state import Nodes
 from tests import reference as ref
@@ -213,3 +217,59 @@ def test_stabilization_restores_the_checkerboard_mode_but_not_affine_motion():
         else:
             np.testing.assert_allclose(compute_internal_forces(nodes, nbr, _params(), buffers),
                                        reference_force, rtol=1e-9, atol=1e-12)
+
+
+def _cut_to_a_slab(nodes, nbr, keep=0.35):
+    """Cut the central node off every neighbour more than ``keep`` spacings above or below
+    it: its visible neighbours form a thin slab, so its A is ill-conditioned but full rank
+    and its d_ij (stiffness ∝ tr A⁻¹) many times the uncut ones. Returns the node."""
+    X = nodes.rest_position
+    i = int(np.argmin(np.linalg.norm(X - X.mean(axis=0), axis=1)))
+    pairs = slice(nbr.offsets[i], nbr.offsets[i + 1])
+    rise = X[nbr.indices[pairs], 2] - X[i, 2]
+    nbr.transparency_weight[pairs][np.abs(rise) > keep * 0.1] = 0.0
+    mask = np.zeros(nodes.count, bool)
+    mask[i] = True
+    nbr.refresh(X, mask)
+    return i
+
+
+def _omega(nodes, nbr, buffers):
+    probe = SimpleNamespace(count=nodes.count, constraint=nodes.constraint,
+                            rest_position=nodes.rest_position, volume=nodes.volume,
+                            material=np.zeros(nodes.count, np.int32), mass=nodes.mass,
+                            spacing=np.full(nodes.count, 0.1),
+                            plastic_strain=np.zeros((nodes.count, 6)))
+    return timestep.max_frequency(probe, nbr, _params(), buffers.stab_coef)
+
+
+def test_a_cut_node_is_capped_in_stiffness(monkeypatch):
+    """A node that cracks leave a thin slab of neighbours would raise ω_max (and shrink the
+    stable step) by √(its tr A⁻¹ ratio); the cap holds it to √STIFFNESS_CAP at most."""
+    ratios, capped = {}, neighborhood.STIFFNESS_CAP
+    for cap in (capped, np.inf):
+        monkeypatch.setattr(neighborhood, "STIFFNESS_CAP", cap)
+        nodes, nbr, buffers = _block()
+        uncut = _omega(nodes, nbr, buffers)
+        i = _cut_to_a_slab(nodes, nbr)
+        assert nbr.rank[i] == 3
+        assert np.trace(nbr.A_inv[i]) > 10 * capped * nbr.stiffness_ref[i]
+        ratios[cap] = _omega(nodes, nbr, buffers) / uncut
+    assert ratios[np.inf] > 2.0  # the cut node alone would set the step
+    assert ratios[capped] < np.sqrt(capped)
+
+
+def test_a_capped_node_stays_strain_free_under_rigid_rotation():
+    """B1.2 for a node whose stiffness is capped: the cap weakens its energy, not its strain
+    measure, so a rigid rotation by 125° (a grip's turn in Fig. 11) still gives zero strain,
+    force and energy. Shrinking d_ij instead measured F = I + s (R − I), 0.6 E of stress
+    from nothing."""
+    nodes, nbr, buffers = _block()
+    i = _cut_to_a_slab(nodes, nbr)
+    assert np.trace(nbr.A_inv[i]) > 10 * neighborhood.STIFFNESS_CAP * nbr.stiffness_ref[i]
+    R = Rotation.from_rotvec(np.array([2.0, 0.5, 0.3])).as_matrix()
+    nodes.displacement[:] = nodes.rest_position @ (R - np.eye(3)).T + 0.3
+    compute_internal_forces(nodes, nbr, _params(kv=1e6), buffers)
+    assert np.max(np.abs(buffers.stress)) < 1e-10 * E_SOFT
+    assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * 1e-3 / 0.2
+    assert buffers.energy.sum() < 1e-13 * E_SOFT * nodes.volume.sum()

@@ -83,9 +83,11 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
 
     With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
     """
+    volume = (nodes.volume if nbr.stiffness_weight is None
+              else nodes.volume * nbr.stiffness_weight)
     _kernels.internal_forces(
         nbr.offsets, nbr.indices, nbr.d, nbr.mls_weight, nbr.A,
-        nodes.displacement, nodes.velocity, nodes.volume, buffers.stab_coef, nodes.material,
+        nodes.displacement, nodes.velocity, volume, buffers.stab_coef, nodes.material,
         params, dt, update_plastic, nodes.plastic_strain, buffers.G, buffers.stress,
         buffers.energy, buffers.pair, buffers.self_term,
     )

@@ -64,6 +64,7 @@ class Neighborhood:
     incoming_offsets: np.ndarray
     incoming_pairs: np.ndarray
     stiffness_ref: np.ndarray | None = None
+    stiffness_weight: np.ndarray | None = None
     touched: np.ndarray | None = None
     node_weight: np.ndarray | None = None
     mls_weight: np.ndarray | None = None
@@ -107,20 +108,23 @@ class Neighborhood:
         # measure its strain: it goes passive (d = 0: no stress, no stiffness of its own) and
         # moves with the forces of the nodes that still see it.
         # A node cut so that its visible neighbours barely span a direction would be far
-        # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its d_ij are
-        # scaled so it is never more than STIFFNESS_CAP times as stiff as uncut, which keeps
-        # the step stable until resampling (paper §4) gives it neighbours again.
+        # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its energy
+        # counts by stiffness_weight ≤ 1 so it is never more than STIFFNESS_CAP times as
+        # stiff as uncut, which keeps the step stable until resampling (paper §4) gives it
+        # neighbours again. Its d_ij stay as they are: a shrunken d would measure a rigid
+        # rotation R as F = I + s (R − I), a strain from nothing that grows with the turn.
         inverse_trace = np.trace(self.A_inv, axis1=1, axis2=2)
         if self.stiffness_ref is None:
             self.stiffness_ref = inverse_trace.copy()
+        if self.stiffness_weight is None or len(self.stiffness_weight) != n:
+            self.stiffness_weight = np.ones(n)
         ratio = np.divide(inverse_trace, self.stiffness_ref,
                           out=np.ones_like(inverse_trace), where=self.stiffness_ref > 0)
-        scale = np.where(mask & (ratio > STIFFNESS_CAP),
-                         np.sqrt(STIFFNESS_CAP / np.maximum(ratio, 1e-300)), 1.0)
-        scale[mask & (self.rank < 3)] = 0.0
-        for i in np.flatnonzero(scale < 1.0):
-            self.d[self.offsets[i]:self.offsets[i + 1]] *= scale[i]
-            self.d_sum[i] *= scale[i]
+        self.stiffness_weight[mask] = np.minimum(1.0, STIFFNESS_CAP / np.maximum(ratio[mask],
+                                                                                   1e-300))
+        for i in np.flatnonzero(mask & (self.rank < 3)):
+            self.d[self.offsets[i]:self.offsets[i + 1]] = 0.0
+            self.d_sum[i] = 0.0
 
 
 def node_weights(nodes) -> np.ndarray:
