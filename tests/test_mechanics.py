@@ -273,3 +273,17 @@ def test_a_capped_node_stays_strain_free_under_rigid_rotation():
     assert np.max(np.abs(buffers.stress)) < 1e-10 * E_SOFT
     assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * 1e-3 / 0.2
     assert buffers.energy.sum() < 1e-13 * E_SOFT * nodes.volume.sum()
+
+
+def test_a_passive_node_stays_strain_free_under_rigid_rotation():
+    """A node that cracks leave only coplanar neighbours cannot measure its strain (rank 2):
+    it goes passive, with no energy of its own, so a rigid turn costs nothing. With G = 0
+    its stabilisation alone resisted the turn: ½ c Σ w̃ |u_j − u_i|², an energy from nothing."""
+    nodes, nbr, buffers = _block(jitter=0.0)
+    i = _cut_to_a_slab(nodes, nbr, keep=0.01)
+    assert nbr.rank[i] < 3
+    R = Rotation.from_rotvec(np.array([2.0, 0.5, 0.3])).as_matrix()
+    nodes.displacement[:] = nodes.rest_position @ (R - np.eye(3)).T + 0.3
+    compute_internal_forces(nodes, nbr, _params(kv=1e6), buffers)
+    assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * 1e-3 / 0.2
+    assert buffers.energy.sum() < 1e-13 * E_SOFT * nodes.volume.sum()

@@ -83,11 +83,13 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
 
     With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
     """
-    volume = (nodes.volume if nbr.stiffness_weight is None
-              else nodes.volume * nbr.stiffness_weight)
+    volume, stab = nodes.volume, buffers.stab_coef
+    if nbr.stiffness_weight is not None:  # capped and passive cut nodes (Neighborhood)
+        volume = volume * nbr.stiffness_weight
+        stab = np.where(nbr.stiffness_weight > 0.0, stab, 0.0)
     _kernels.internal_forces(
         nbr.offsets, nbr.indices, nbr.d, nbr.mls_weight, nbr.A,
-        nodes.displacement, nodes.velocity, volume, buffers.stab_coef, nodes.material,
+        nodes.displacement, nodes.velocity, volume, stab, nodes.material,
         params, dt, update_plastic, nodes.plastic_strain, buffers.G, buffers.stress,
         buffers.energy, buffers.pair, buffers.self_term,
     )

@@ -39,6 +39,10 @@ class Neighborhood:
     incoming_offsets, incoming_pairs : the transpose: the pairs (i, j) whose j is a given node,
         so forces can be gathered without write races.
     stiffness_ref : (n,) tr A_i⁻¹ of the uncut body, against which cut nodes are capped.
+    stiffness_weight : (n,) float64 in [0, 1], the weight of each node's elastic energy (its
+        volume's share in the forces): 1, or STIFFNESS_CAP / (tr A_i⁻¹ / stiffness_ref) for
+        a node cut stiffer than the cap allows, or 0 for a passive node (rank < 3), which
+        has no stabilisation either.
     touched : (n,) bool or None; when set, every refresh marks the nodes it recomputed, so
         resampling (§4) checks Ω only where cracks changed the weights.
     node_weight : (n,) float64 s_j, each node's share of the initial sample it came from
@@ -105,8 +109,9 @@ class Neighborhood:
             RCOND, mask, self.A, self.A_inv, self.d, self.d_sum, self.rank, self.mls_weight,
         )
         # A node whose visible neighbours no longer span 3D (a sliver left by cracks) cannot
-        # measure its strain: it goes passive (d = 0: no stress, no stiffness of its own) and
-        # moves with the forces of the nodes that still see it.
+        # measure its strain: it goes passive (d = 0 and stiffness_weight = 0: no stress, no
+        # energy, not even the stabilisation's, which with G = 0 would resist a rigid turn)
+        # and moves with the forces of the nodes that still see it.
         # A node cut so that its visible neighbours barely span a direction would be far
         # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its energy
         # counts by stiffness_weight ≤ 1 so it is never more than STIFFNESS_CAP times as
@@ -125,6 +130,7 @@ class Neighborhood:
         for i in np.flatnonzero(mask & (self.rank < 3)):
             self.d[self.offsets[i]:self.offsets[i + 1]] = 0.0
             self.d_sum[i] = 0.0
+            self.stiffness_weight[i] = 0.0
 
 
 def node_weights(nodes) -> np.ndarray:
