@@ -287,3 +287,28 @@ def test_a_passive_node_stays_strain_free_under_rigid_rotation():
     compute_internal_forces(nodes, nbr, _params(kv=1e6), buffers)
     assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * 1e-3 / 0.2
     assert buffers.energy.sum() < 1e-13 * E_SOFT * nodes.volume.sum()
+
+
+def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
+    """A node whose pairs are all but cut (1% of their weight left, Ω_i ≈ 0.2) still spans 3D,
+    but its fit rests on pairs that reach across an opened crack: with the crack beyond it
+    open by a support radius it would hold 2% of E V_i (a strain of about 20%). Below
+    PASSIVE_OMEGA it holds none."""
+    energies, passive = {}, neighborhood.PASSIVE_OMEGA
+    for threshold in (passive, 0.0):
+        monkeypatch.setattr(neighborhood, "PASSIVE_OMEGA", threshold)
+        nodes, nbr, buffers = _block()
+        X = nodes.rest_position
+        i = int(np.argmin(np.linalg.norm(X - X.mean(axis=0), axis=1)))
+        pairs = slice(nbr.offsets[i], nbr.offsets[i + 1])
+        nbr.transparency_weight[pairs] *= 0.01
+        mask = np.zeros(nodes.count, bool)
+        mask[i] = True
+        nbr.refresh(X, mask)
+        assert nbr.rank[i] == 3 and nbr.visible[i] < 0.5
+        beyond = nbr.indices[pairs][X[nbr.indices[pairs], 0] > X[i, 0]]
+        nodes.displacement[beyond] = np.array([0.2, 0.0, 0.0])  # the crack beyond opens
+        compute_internal_forces(nodes, nbr, _params(), buffers)
+        energies[threshold] = buffers.energy[i] / (E_SOFT * nodes.volume[i])
+    assert energies[0.0] > 0.01
+    assert energies[passive] == 0.0

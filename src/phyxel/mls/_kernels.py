@@ -34,6 +34,20 @@ def base_weights(offsets, indices, X, h, out_w):
             out_w[k] = weight(np.sqrt(dx * dx + dy * dy + dz * dz) / h[i])
 
 
+@njit_parallel
+def visibility(offsets, transparency_weight, weight, node_mask, out):
+    """Ω_i = Σ_j ω'_ij / ω_ij (Pauly et al. 2005, §4) into ``out`` for the masked nodes."""
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        if not node_mask[i]:
+            continue
+        total = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            if weight[k] > 0.0:
+                total += transparency_weight[k] / weight[k]
+        out[i] = total
+
+
 @njit
 def _robust_inverse(A, rcond, out):
     """Regularised inverse of the symmetric 3×3 ``A``: eigenvalues below rcond·λ_max are

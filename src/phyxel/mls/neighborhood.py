@@ -14,11 +14,16 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Neighborhood", "build_neighborhood", "node_weights", "RCOND"]
+__all__ = ["Neighborhood", "build_neighborhood", "node_weights", "PASSIVE_OMEGA", "RCOND"]
 
 RCOND = 1e-3
 """Eigenvalues of A_i below RCOND·λ_max are lifted to it (cond(A_i) ≤ 1/RCOND). The sampler
 gives cond < 1e3 to every node of an uncut body, so this acts only where cracks cut."""
+PASSIVE_OMEGA = 1.0
+"""A node whose visible neighbours weigh less than this many uncut ones (Ω_i, §4) goes
+passive, like a node whose neighbours no longer span 3D: its fit would rest on the last,
+nearly cut pairs, which reach across an opened crack (Fig. 11: 1% of their weight, stretched
+to 8–19× their rest length, gave one node G ≈ 12 and 300 J)."""
 STIFFNESS_CAP = 2.0
 """A cut node is at most this many times as stiff (tr A⁻¹) as it was uncut."""
 
@@ -41,8 +46,9 @@ class Neighborhood:
     stiffness_ref : (n,) tr A_i⁻¹ of the uncut body, against which cut nodes are capped.
     stiffness_weight : (n,) float64 in [0, 1], the weight of each node's elastic energy (its
         volume's share in the forces): 1, or STIFFNESS_CAP / (tr A_i⁻¹ / stiffness_ref) for
-        a node cut stiffer than the cap allows, or 0 for a passive node (rank < 3), which
-        has no stabilisation either.
+        a node cut stiffer than the cap allows, or 0 for a passive node (rank < 3 or
+        visible < PASSIVE_OMEGA), which has no stabilisation either.
+    visible : (n,) float64 Ω_i = Σ_j ω'_ij / ω_ij as of each node's last refresh.
     touched : (n,) bool or None; when set, every refresh marks the nodes it recomputed, so
         resampling (§4) checks Ω only where cracks changed the weights.
     node_weight : (n,) float64 s_j, each node's share of the initial sample it came from
@@ -69,6 +75,7 @@ class Neighborhood:
     incoming_pairs: np.ndarray
     stiffness_ref: np.ndarray | None = None
     stiffness_weight: np.ndarray | None = None
+    visible: np.ndarray | None = None
     touched: np.ndarray | None = None
     node_weight: np.ndarray | None = None
     mls_weight: np.ndarray | None = None
@@ -108,10 +115,11 @@ class Neighborhood:
             self.offsets, self.indices, rest_position, self.transparency_weight, share,
             RCOND, mask, self.A, self.A_inv, self.d, self.d_sum, self.rank, self.mls_weight,
         )
-        # A node whose visible neighbours no longer span 3D (a sliver left by cracks) cannot
-        # measure its strain: it goes passive (d = 0 and stiffness_weight = 0: no stress, no
-        # energy, not even the stabilisation's, which with G = 0 would resist a rigid turn)
-        # and moves with the forces of the nodes that still see it.
+        # A node whose visible neighbours no longer span 3D (a sliver left by cracks), or
+        # weigh less than PASSIVE_OMEGA uncut ones, cannot measure its strain: it goes
+        # passive (d = 0 and stiffness_weight = 0: no stress, no energy, not even the
+        # stabilisation's, which with G = 0 would resist a rigid turn) and moves with the
+        # forces of the nodes that still see it.
         # A node cut so that its visible neighbours barely span a direction would be far
         # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its energy
         # counts by stiffness_weight ≤ 1 so it is never more than STIFFNESS_CAP times as
@@ -122,12 +130,15 @@ class Neighborhood:
         if self.stiffness_ref is None:
             self.stiffness_ref = inverse_trace.copy()
         if self.stiffness_weight is None or len(self.stiffness_weight) != n:
-            self.stiffness_weight = np.ones(n)
+            self.stiffness_weight, self.visible = np.ones(n), np.zeros(n)
+            mask = np.ones(n, dtype=np.bool_)
         ratio = np.divide(inverse_trace, self.stiffness_ref,
                           out=np.ones_like(inverse_trace), where=self.stiffness_ref > 0)
         self.stiffness_weight[mask] = np.minimum(1.0, STIFFNESS_CAP / np.maximum(ratio[mask],
                                                                                    1e-300))
-        for i in np.flatnonzero(mask & (self.rank < 3)):
+        _kernels.visibility(self.offsets, self.transparency_weight, self.weight, mask,
+                            self.visible)
+        for i in np.flatnonzero(mask & ((self.rank < 3) | (self.visible < PASSIVE_OMEGA))):
             self.d[self.offsets[i]:self.offsets[i + 1]] = 0.0
             self.d_sum[i] = 0.0
             self.stiffness_weight[i] = 0.0
