@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from phyxel.integrate import timestep
 from phyxel.integrate.leapfrog import drift, kick
+from phyxel.mechanics.cut_continuity import keep_energy_across_cuts
 from phyxel.mechanics.forces import (
     ForceBuffers,
     compute_internal_forces,
@@ -312,3 +313,59 @@ def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
         energies[threshold] = buffers.energy[i] / (E_SOFT * nodes.volume[i])
     assert energies[0.0] > 0.01
     assert energies[passive] == 0.0
+
+
+def _twisted(nodes, turns_per_metre=0.8):
+    """u of a twist about the x axis by θ(x) = 2π k x: far from affine over a support."""
+    X = nodes.rest_position
+    c = X.mean(axis=0)
+    theta = 2 * np.pi * turns_per_metre * (X[:, 0] - c[0])
+    y, z = X[:, 1] - c[1], X[:, 2] - c[2]
+    u = np.zeros_like(X)
+    u[:, 1] = y * np.cos(theta) - z * np.sin(theta) - y
+    u[:, 2] = y * np.sin(theta) + z * np.cos(theta) - z
+    return u
+
+
+def test_a_cut_at_fixed_displacement_adds_no_energy():
+    """Cutting a body at a fixed displacement cannot raise its strain energy. The one-sided
+    fit of a node whose pairs across a crack are cut can read a larger strain of a twisted
+    field than its centred fit; the node then keeps its old elastic strain (its energy
+    density stays, up to round-off), and a node whose new fit reads less keeps that (the
+    release). Nodes whose shape functions did not change are left exactly as they were.
+    (Density, not energy: a node cut stiffer than the cap also has its energy weighted down,
+    which must not license a larger strain.)"""
+    nodes, nbr, buffers = _block(shape=(9, 6, 6), jitter=0.1, stabilization=0.0)
+    nodes.displacement[:] = _twisted(nodes)
+    params = _params()
+    world = SimpleNamespace(nodes=nodes, neighborhood=nbr,
+                            model=SimpleNamespace(material_params=params))
+
+    def density():
+        compute_internal_forces(nodes, nbr, params, buffers)
+        scale = nodes.volume * nbr.stiffness_weight
+        return np.divide(buffers.energy, scale, out=np.zeros(nodes.count), where=scale > 0)
+
+    before = density()
+    X = nodes.rest_position
+    plane = X[:, 0].mean()
+    sources = nbr.sources()
+    crossing = (X[sources, 0] - plane) * (X[nbr.indices, 0] - plane) < 0  # a crack x = plane
+    cut = np.zeros(nodes.count, bool)
+    cut[sources[crossing]] = True
+
+    def crack():
+        nbr.transparency_weight[crossing] = 0.0
+        nbr.refresh(X, cut)
+
+    kept = keep_energy_across_cuts(world, crack)
+    after, offsets = density(), nodes.plastic_strain.copy()
+    nodes.plastic_strain[:] = 0.0
+    raw = density()
+    rising = cut & (raw > before * (1 + 1e-9))
+    assert rising.sum() >= 10 and (cut & ~rising).sum() >= 10
+    assert kept == rising.sum()
+    np.testing.assert_allclose(after[rising], before[rising], rtol=1e-9)
+    np.testing.assert_array_equal(after[cut & ~rising], raw[cut & ~rising])
+    np.testing.assert_array_equal(after[~cut], before[~cut])
+    assert np.all(offsets[~rising] == 0.0)

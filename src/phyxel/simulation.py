@@ -30,6 +30,7 @@ from phyxel.fracture.surfel_cuts import settle_surfel_cuts
 from phyxel.fracture.surfels import visibility_points
 from phyxel.integrate.constraints import apply_constraints
 from phyxel.integrate.leapfrog import kick, kick_drift
+from phyxel.mechanics.cut_continuity import keep_energy_across_cuts
 from phyxel.mechanics.forces import (
     ForceBuffers,
     compute_internal_forces,
@@ -252,7 +253,8 @@ class Simulation:
         apply_constraints(w.nodes, model.constraints, w.time)
         self._update_forces(update_plastic=True)
         if self._fracturing and w.step_count % model.fracture_interval == 0:
-            fracture_stage(w, model.fracture_interval * model.time_step)
+            keep_energy_across_cuts(
+                w, lambda: fracture_stage(w, model.fracture_interval * model.time_step))
         if self._resample_stage():
             self._update_forces()
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half, node_motion(w))

@@ -24,6 +24,11 @@ PASSIVE_OMEGA = 1.0
 passive, like a node whose neighbours no longer span 3D: its fit would rest on the last,
 nearly cut pairs, which reach across an opened crack (Fig. 11: 1% of their weight, stretched
 to 8–19× their rest length, gave one node G ≈ 12 and 300 J)."""
+PASSIVE_RCOND = 1e-2
+"""A node whose A_i has an eigenvalue below PASSIVE_RCOND·λ_max goes passive too: its fit
+along that direction rests on the offsets of its nearly coplanar neighbours off their plane,
+a measurement so poor that a crushed node read G ≈ 4.5 there (Fig. 11, eigenvalue ratio
+0.0012–0.0033: 340 → 17,000 J of unweighted energy in one cut)."""
 STIFFNESS_CAP = 2.0
 """A cut node is at most this many times as stiff (tr A⁻¹) as it was uncut."""
 
@@ -48,6 +53,8 @@ class Neighborhood:
         volume's share in the forces): 1, or STIFFNESS_CAP / (tr A_i⁻¹ / stiffness_ref) for
         a node cut stiffer than the cap allows, or 0 for a passive node (rank < 3 or
         visible < PASSIVE_OMEGA), which has no stabilisation either.
+    refreshed : (n,) bool or None; like ``touched``, for whoever set it (the cut continuity
+        of ``mechanics.cut_continuity`` over one fracture update).
     visible : (n,) float64 Ω_i = Σ_j ω'_ij / ω_ij as of each node's last refresh.
     touched : (n,) bool or None; when set, every refresh marks the nodes it recomputed, so
         resampling (§4) checks Ω only where cracks changed the weights.
@@ -77,6 +84,7 @@ class Neighborhood:
     stiffness_weight: np.ndarray | None = None
     visible: np.ndarray | None = None
     touched: np.ndarray | None = None
+    refreshed: np.ndarray | None = None
     node_weight: np.ndarray | None = None
     mls_weight: np.ndarray | None = None
 
@@ -108,6 +116,8 @@ class Neighborhood:
         mask = np.ones(n, dtype=np.bool_) if node_mask is None else node_mask
         if self.touched is not None:
             self.touched |= mask
+        if self.refreshed is not None:
+            self.refreshed |= mask
         if self.mls_weight is None or len(self.mls_weight) != self.pair_count:
             self.mls_weight = self.transparency_weight.copy()
         share = np.ones(n) if self.node_weight is None else self.node_weight
@@ -115,8 +125,9 @@ class Neighborhood:
             self.offsets, self.indices, rest_position, self.transparency_weight, share,
             RCOND, mask, self.A, self.A_inv, self.d, self.d_sum, self.rank, self.mls_weight,
         )
-        # A node whose visible neighbours no longer span 3D (a sliver left by cracks), or
-        # weigh less than PASSIVE_OMEGA uncut ones, cannot measure its strain: it goes
+        # A node whose visible neighbours no longer span 3D (a sliver left by cracks:
+        # PASSIVE_RCOND), or weigh less than PASSIVE_OMEGA uncut ones, cannot measure its
+        # strain: it goes
         # passive (d = 0 and stiffness_weight = 0: no stress, no energy, not even the
         # stabilisation's, which with G = 0 would resist a rigid turn) and moves with the
         # forces of the nodes that still see it.
@@ -138,7 +149,12 @@ class Neighborhood:
                                                                                    1e-300))
         _kernels.visibility(self.offsets, self.transparency_weight, self.weight, mask,
                             self.visible)
-        for i in np.flatnonzero(mask & ((self.rank < 3) | (self.visible < PASSIVE_OMEGA))):
+        passive = mask & ((self.rank < 3) | (self.visible < PASSIVE_OMEGA))
+        rows = np.flatnonzero(mask & ~passive)
+        if len(rows):
+            spread = np.linalg.eigvalsh(self.A[rows])
+            passive[rows] = spread[:, 0] < PASSIVE_RCOND * spread[:, 2]
+        for i in np.flatnonzero(passive):
             self.d[self.offsets[i]:self.offsets[i + 1]] = 0.0
             self.d_sum[i] = 0.0
             self.stiffness_weight[i] = 0.0
