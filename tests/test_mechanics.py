@@ -369,3 +369,25 @@ def test_a_cut_at_fixed_displacement_adds_no_energy():
     np.testing.assert_array_equal(after[cut & ~rising], raw[cut & ~rising])
     np.testing.assert_array_equal(after[~cut], before[~cut])
     assert np.all(offsets[~rising] == 0.0)
+
+
+def test_a_node_left_a_thin_slab_of_neighbours_goes_passive(monkeypatch):
+    """Cut to the neighbours within a quarter spacing of its plane (eigenvalue ratio of A
+    about 0.003), a node fits the gradient across the slab from those small offsets alone:
+    under a twist it reads a G twenty times off its uncut one. Below PASSIVE_RCOND it reads
+    nothing and holds no energy."""
+    errors, energies, passive = {}, {}, neighborhood.PASSIVE_RCOND
+    for threshold in (passive, 0.0):
+        monkeypatch.setattr(neighborhood, "PASSIVE_RCOND", threshold)
+        nodes, nbr, buffers = _block()
+        nodes.displacement[:] = _twisted(nodes)
+        compute_internal_forces(nodes, nbr, _params(), buffers)
+        uncut = buffers.G.copy()
+        i = _cut_to_a_slab(nodes, nbr, keep=0.25)
+        spread = np.linalg.eigvalsh(nbr.A[i])
+        assert nbr.rank[i] == 3 and spread[0] < passive * spread[2]
+        compute_internal_forces(nodes, nbr, _params(), buffers)
+        errors[threshold] = np.linalg.norm(buffers.G[i] - uncut[i]) / np.linalg.norm(uncut[i])
+        energies[threshold] = buffers.energy[i]
+    assert errors[0.0] > 5.0
+    assert energies[passive] == 0.0

@@ -12,7 +12,9 @@ So when a fracture update changes a node's d_ij and its new strain would store m
 the difference of the two measured Green strains is added to its plastic strain E_p, which
 for a brittle material (no yield) is otherwise zero, and which plastic flow (O'Brien et al.
 2002) treats as any plastic strain. Where the new strain stores less, it is taken as it is:
-that is the energy the crack releases.
+that is the energy the crack releases. The test is on the density, not on the node's
+energy: a node cut stiffer than the cap also has its energy weighted down
+(``Neighborhood.stiffness_weight``), which must not license a larger strain.
 """
 
 from __future__ import annotations

@@ -14,7 +14,8 @@ from scipy.spatial import cKDTree
 
 from phyxel.mls import _kernels
 
-__all__ = ["Neighborhood", "build_neighborhood", "node_weights", "PASSIVE_OMEGA", "RCOND"]
+__all__ = ["Neighborhood", "build_neighborhood", "node_weights", "PASSIVE_OMEGA", "PASSIVE_RCOND",
+           "RCOND"]
 
 RCOND = 1e-3
 """Eigenvalues of A_i below RCOND·λ_max are lifted to it (cond(A_i) ≤ 1/RCOND). The sampler
@@ -51,8 +52,9 @@ class Neighborhood:
     stiffness_ref : (n,) tr A_i⁻¹ of the uncut body, against which cut nodes are capped.
     stiffness_weight : (n,) float64 in [0, 1], the weight of each node's elastic energy (its
         volume's share in the forces): 1, or STIFFNESS_CAP / (tr A_i⁻¹ / stiffness_ref) for
-        a node cut stiffer than the cap allows, or 0 for a passive node (rank < 3 or
-        visible < PASSIVE_OMEGA), which has no stabilisation either.
+        a node cut stiffer than the cap allows, or 0 for a passive node (an eigenvalue of A_i
+        below PASSIVE_RCOND·λ_max, or visible < PASSIVE_OMEGA), which has no stabilisation
+        either.
     refreshed : (n,) bool or None; like ``touched``, for whoever set it (the cut continuity
         of ``mechanics.cut_continuity`` over one fracture update).
     visible : (n,) float64 Ω_i = Σ_j ω'_ij / ω_ij as of each node's last refresh.
@@ -127,10 +129,9 @@ class Neighborhood:
         )
         # A node whose visible neighbours no longer span 3D (a sliver left by cracks:
         # PASSIVE_RCOND), or weigh less than PASSIVE_OMEGA uncut ones, cannot measure its
-        # strain: it goes
-        # passive (d = 0 and stiffness_weight = 0: no stress, no energy, not even the
-        # stabilisation's, which with G = 0 would resist a rigid turn) and moves with the
-        # forces of the nodes that still see it.
+        # strain: it goes passive (d = 0 and stiffness_weight = 0: no stress, no energy, not
+        # even the stabilisation's, which with G = 0 would resist a rigid turn) and moves
+        # with the forces of the nodes that still see it.
         # A node cut so that its visible neighbours barely span a direction would be far
         # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its energy
         # counts by stiffness_weight ≤ 1 so it is never more than STIFFNESS_CAP times as
