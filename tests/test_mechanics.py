@@ -358,7 +358,7 @@ def test_a_cut_at_fixed_displacement_adds_no_energy():
         nbr.transparency_weight[crossing] = 0.0
         nbr.refresh(X, cut)
 
-    kept = keep_energy_across_cuts(world, crack)
+    kept = keep_energy_across_cuts(world, crack, buffers.G)
     after, offsets = density(), nodes.plastic_strain.copy()
     nodes.plastic_strain[:] = 0.0
     raw = density()

@@ -254,7 +254,8 @@ class Simulation:
         self._update_forces(update_plastic=True)
         if self._fracturing and w.step_count % model.fracture_interval == 0:
             keep_energy_across_cuts(
-                w, lambda: fracture_stage(w, model.fracture_interval * model.time_step))
+                w, lambda: fracture_stage(w, model.fracture_interval * model.time_step),
+                w.buffers.G)
         if self._resample_stage():
             self._update_forces()
         kick(w.nodes, w.buffers.force, w.contact_force, model.gravity, half, node_motion(w))

@@ -28,14 +28,13 @@ from phyxel.mls._kernels import nodal_gradient
 __all__ = ["keep_energy_across_cuts"]
 
 
-def keep_energy_across_cuts(world, update) -> int:
+def keep_energy_across_cuts(world, update, gradients: np.ndarray) -> int:
     """Run ``update()`` (a fracture update, which may refresh shape functions) at the current
-    displacement, then offset E_p of the nodes whose refreshed d_ij would raise their energy
-    density. Returns the number of nodes offset."""
+    displacement, whose gradients are ``gradients`` ((n, 3, 3), the step's force evaluation),
+    then offset E_p of the nodes whose refreshed d_ij would raise their energy density.
+    Returns the number of nodes offset."""
     nbr, nodes = world.neighborhood, world.nodes
-    before = np.zeros((nodes.count, 3, 3))
-    _gradients(nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight, nodes.displacement,
-               before)
+    before = gradients.copy()
     nbr.refreshed = np.zeros(nodes.count, bool)
     try:
         update()
@@ -47,15 +46,6 @@ def keep_energy_across_cuts(world, update) -> int:
     return int(_keep(rows, nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight,
                      nodes.displacement, before, nodes.material, world.model.material_params,
                      nodes.plastic_strain))
-
-
-@njit_parallel
-def _gradients(offsets, indices, d, w, u, out):
-    for i in prange(offsets.shape[0] - 1):
-        g = nodal_gradient(i, offsets[i], offsets[i + 1], indices, d, w, u)
-        for a in range(3):
-            for b in range(3):
-                out[i, a, b] = g[3 * a + b]
 
 
 @njit_parallel
