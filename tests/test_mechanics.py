@@ -268,6 +268,7 @@ def test_a_capped_node_stays_strain_free_under_rigid_rotation():
     nodes, nbr, buffers = _block()
     i = _cut_to_a_slab(nodes, nbr)
     assert np.trace(nbr.A_inv[i]) > 10 * neighborhood.STIFFNESS_CAP * nbr.stiffness_ref[i]
+    assert 0.0 < nbr.stiffness_weight[i] < 1.0  # capped, not passive
     R = Rotation.from_rotvec(np.array([2.0, 0.5, 0.3])).as_matrix()
     nodes.displacement[:] = nodes.rest_position @ (R - np.eye(3)).T + 0.3
     compute_internal_forces(nodes, nbr, _params(kv=1e6), buffers)
@@ -313,6 +314,17 @@ def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
         energies[threshold] = buffers.energy[i] / (E_SOFT * nodes.volume[i])
     assert energies[0.0] > 0.01
     assert energies[passive] == 0.0
+
+
+def test_a_passive_node_reports_no_stress():
+    """A passive node measures no strain, so it reports no stress, even when its plastic
+    strain holds an offset from an earlier cut (the kernel's −C : E_p is no stress of the
+    material, and the fracture stage reads the stresses)."""
+    nodes, nbr, buffers = _block(jitter=0.0)
+    i = _cut_to_a_slab(nodes, nbr, keep=0.01)
+    nodes.plastic_strain[i] = [0.2, 0.0, 0.0, 0.0, 0.0, 0.1]
+    compute_internal_forces(nodes, nbr, _params(), buffers)
+    assert np.all(buffers.stress[i] == 0.0) and buffers.energy[i] == 0.0
 
 
 def _twisted(nodes, turns_per_metre=0.8):

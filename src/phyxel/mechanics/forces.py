@@ -95,6 +95,10 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     )
     _kernels.gather_forces(nbr.incoming_offsets, nbr.incoming_pairs, buffers.pair,
                            buffers.self_term, buffers.force)
+    if nbr.stiffness_weight is not None:
+        # a passive node measures no strain (G = 0): its kernel stress, −C : E_p, is not a
+        # stress of the material (E_p may hold a cut-continuity offset), and cracks read it
+        buffers.stress[nbr.stiffness_weight == 0.0] = 0.0
     return buffers.force
 
 
