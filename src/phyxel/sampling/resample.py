@@ -304,15 +304,15 @@ def take_field(world, new: np.ndarray, parent: np.ndarray) -> None:
     neighbours (``linear_fit``, weighted by the MLS weights w̃ of the rebuilt neighbourhood,
     so the cracks cut it as they cut the node's shape functions; the other new nodes left
     out). Where those neighbours do not span 3D, the parent's expansion
-    u_p + G_p (X − X_p), with G_p its MLS gradient over the nodes it sees (not scaled down
-    by the stiffness cap of a cut node, ``Neighborhood.refresh``).
+    u_p + G_p (X − X_p), with G_p its MLS gradient over the nodes it sees (its own fit,
+    also where the parent is passive, ``Neighborhood.refresh``).
 
     A new node then starts in the local deformation, with the strain its own shape functions
     measure and no non-affine residual to spring back from. The parent's expansion alone is
     the same for smooth fields but not near a crack front, where new nodes go (§4): there a
     new node sees nodes around the front that its parent sees through the crack, and the
-    parent's G is one side's gradient, or one the cap scaled down (wrong for a rotation):
-    in the twisted bar (Fig. 11) new nodes started at 5–30× their parent's strain energy
+    parent's G is one side's gradient (and once was one the stiffness cap scaled down, wrong
+    for a rotation): in the twisted bar (Fig. 11) new nodes started at 5–30× their parent's strain energy
     density and, light, rang at tens of m/s until the run blew up.
 
     Linear momentum is kept exactly: each family (parent and its new nodes, which share the
