@@ -104,13 +104,11 @@ class Neighborhood:
 
     def omega(self) -> np.ndarray:
         """(n,) float64 Ω_i = Σ_j ω'_ij / ω_ij, the normalised weight sum (§4)."""
-        ratio = np.divide(
-            self.transparency_weight,
-            self.weight,
-            out=np.zeros_like(self.weight),
-            where=self.weight > 0,
-        )
-        return np.bincount(self.sources(), weights=ratio, minlength=len(self.offsets) - 1)
+        n = len(self.offsets) - 1
+        out = np.zeros(n)
+        _kernels.visibility(self.offsets, self.transparency_weight, self.weight,
+                            np.ones(n, dtype=np.bool_), out)
+        return out
 
     def refresh(self, rest_position: np.ndarray, node_mask: np.ndarray | None = None) -> None:
         """Recompute A⁻¹, d_ij and Σ d_ij (for the masked nodes only, if a mask is given)."""

@@ -312,8 +312,8 @@ def take_field(world, new: np.ndarray, parent: np.ndarray) -> None:
     the same for smooth fields but not near a crack front, where new nodes go (§4): there a
     new node sees nodes around the front that its parent sees through the crack, and the
     parent's G is one side's gradient (and once was one the stiffness cap scaled down, wrong
-    for a rotation): in the twisted bar (Fig. 11) new nodes started at 5–30× their parent's strain energy
-    density and, light, rang at tens of m/s until the run blew up.
+    for a rotation): in the twisted bar (Fig. 11) new nodes started at 5–30× their parent's
+    strain energy density and, light, rang at tens of m/s until the run blew up.
 
     Linear momentum is kept exactly: each family (parent and its new nodes, which share the
     parent's mass) moves by one velocity shift that cancels what the fit added."""
