@@ -307,7 +307,7 @@ def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
         mask = np.zeros(nodes.count, bool)
         mask[i] = True
         nbr.refresh(X, mask)
-        assert nbr.rank[i] == 3 and nbr.visible[i] < 0.5
+        assert nbr.rank[i] == 3 and nbr.omega()[i] < 0.5
         beyond = nbr.indices[pairs][X[nbr.indices[pairs], 0] > X[i, 0]]
         nodes.displacement[beyond] = np.array([0.2, 0.0, 0.0])  # the crack beyond opens
         compute_internal_forces(nodes, nbr, _params(), buffers)

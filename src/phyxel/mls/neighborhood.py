@@ -53,11 +53,10 @@ class Neighborhood:
     stiffness_weight : (n,) float64 in [0, 1], the weight of each node's elastic energy (its
         volume's share in the forces): 1, or STIFFNESS_CAP / (tr A_i⁻¹ / stiffness_ref) for
         a node cut stiffer than the cap allows, or 0 for a passive node (an eigenvalue of A_i
-        below PASSIVE_RCOND·λ_max, or visible < PASSIVE_OMEGA), which has no stabilisation
+        below PASSIVE_RCOND·λ_max, or Ω_i < PASSIVE_OMEGA), which has no stabilisation
         either.
     refreshed : (n,) bool or None; like ``touched``, for whoever set it (the cut continuity
         of ``mechanics.cut_continuity`` over one fracture update).
-    visible : (n,) float64 Ω_i = Σ_j ω'_ij / ω_ij as of each node's last refresh.
     touched : (n,) bool or None; when set, every refresh marks the nodes it recomputed, so
         resampling (§4) checks Ω only where cracks changed the weights.
     node_weight : (n,) float64 s_j, each node's share of the initial sample it came from
@@ -84,7 +83,6 @@ class Neighborhood:
     incoming_pairs: np.ndarray
     stiffness_ref: np.ndarray | None = None
     stiffness_weight: np.ndarray | None = None
-    visible: np.ndarray | None = None
     touched: np.ndarray | None = None
     refreshed: np.ndarray | None = None
     node_weight: np.ndarray | None = None
@@ -140,15 +138,15 @@ class Neighborhood:
         if self.stiffness_ref is None:
             self.stiffness_ref = inverse_trace.copy()
         if self.stiffness_weight is None or len(self.stiffness_weight) != n:
-            self.stiffness_weight, self.visible = np.ones(n), np.zeros(n)
+            self.stiffness_weight = np.ones(n)
             mask = np.ones(n, dtype=np.bool_)
         ratio = np.divide(inverse_trace, self.stiffness_ref,
                           out=np.ones_like(inverse_trace), where=self.stiffness_ref > 0)
         self.stiffness_weight[mask] = np.minimum(1.0, STIFFNESS_CAP / np.maximum(ratio[mask],
                                                                                    1e-300))
-        _kernels.visibility(self.offsets, self.transparency_weight, self.weight, mask,
-                            self.visible)
-        passive = mask & ((self.rank < 3) | (self.visible < PASSIVE_OMEGA))
+        visible = np.full(n, np.inf)  # Ω_i of the masked nodes
+        _kernels.visibility(self.offsets, self.transparency_weight, self.weight, mask, visible)
+        passive = mask & ((self.rank < 3) | (visible < PASSIVE_OMEGA))
         rows = np.flatnonzero(mask & ~passive)
         if len(rows):
             spread = np.linalg.eigvalsh(self.A[rows])
