@@ -8,7 +8,7 @@ import numpy as np
 
 from phyxel import Simulation
 from phyxel.fracture.surface import CrackSurface, planar_cut
-from phyxel.mls import _kernels
+from phyxel.mls import _kernels, _transparency_kernels
 from tests.physics_scenes import box_scene, material
 
 
@@ -33,7 +33,7 @@ def test_segment_triangle_intersection_matches_numpy():
         t = p0[2] / (p0[2] - p1[2])
         x = p0 + t * (p1 - p0)
         inside = x[0] >= 0 and x[1] >= 0 and x[0] + x[1] <= 1
-        got = _kernels.segment_triangle(p0, p1, tri[0], tri[1], tri[2], hit)
+        got = _transparency_kernels.segment_triangle(p0, p1, tri[0], tri[1], tri[2], hit)
         assert (got >= 0) == inside
         if inside:
             np.testing.assert_allclose(hit, x, atol=1e-12)

@@ -8,7 +8,8 @@ import numpy as np
 from phyxel._jit import njit, njit_parallel, prange
 from phyxel.geometry._kernels import closest_point_triangle
 from phyxel.geometry.linalg3 import symmetric_eigen
-from phyxel.mls._kernels import segment_triangle, weight
+from phyxel.mls._kernels import weight
+from phyxel.mls._transparency_kernels import segment_triangle
 
 
 @njit_parallel

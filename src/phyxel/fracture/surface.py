@@ -15,7 +15,7 @@ import numpy as np
 
 from phyxel.fracture import _kernels
 from phyxel.fracture.sphere_index import SphereIndex, closest_on
-from phyxel.mls import _kernels as mls_kernels
+from phyxel.mls import _transparency_kernels as mls_kernels
 
 __all__ = ["CrackSurface", "CrackSet", "TriangleGroups", "planar_cut", "set_crack_fronts"]
 
@@ -28,7 +28,7 @@ enough that the run tests cost little per triangle."""
 @dataclass
 class TriangleGroups:
     """The triangles in compact runs of one crack, for the segment tests of the transparency
-    method (``mls._kernels.transparency_weights``): ``triangles`` and ``crack`` are the
+    method (``mls._transparency_kernels.transparency_weights``): ``triangles`` and ``crack`` are the
     triangles in run order (``order`` into the set's), run g holds start[g]:start[g+1];
     plane (t, 4) and bounds (t, 6: lo, hi) per triangle (unnormalised normal, offset); per
     run a slab (unit normal, lo, hi, usable), a box (lo, hi) and a sphere (centre, radius)."""
@@ -169,8 +169,9 @@ class CrackSet:
         return self._group_spheres.candidates(points, radius)
 
     def segment_grid(self, cell: float) -> tuple:
-        """The front segments in a dense grid (``mls._kernels.segment_grid``) with cells of
-        at least ``cell`` [m] (and at most 64 per axis): (lo, cell, dims, start, items)."""
+        """The front segments in a dense grid (``mls._transparency_kernels.segment_grid``)
+        with cells of at least ``cell`` [m] (and at most 64 per axis): (lo, cell, dims,
+        start, items)."""
         grids = self._segment_grids
         if cell not in grids:
             ends = self.front_segments.reshape(-1, 3)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture.surface import CrackSet, CrackSurface
-from phyxel.mls import _kernels
+from phyxel.mls import _transparency_kernels as _kernels
 from phyxel.mls.embedding import Embedding
 from phyxel.mls.neighborhood import Neighborhood
 
@@ -71,11 +71,11 @@ def _front_grid(cracks: CrackSet, h: np.ndarray) -> tuple:
 
 def _segment_tests(offsets, indices, rows, P, X, h_pair, cracks: CrackSet, reach, weights,
                    cut_crack, cut_point, h_of_neighbour: bool = False) -> np.ndarray:
-    """``_kernels.transparency_weights`` for the sources ``rows`` of a CSR (P (len(rows), 3)
-    their points, ``reach`` (len(rows),) how far their segments go) against the runs of
-    triangles of ``cracks``; returns the (len(rows),) bool mask of the rows whose weights
-    fell. ``h_pair``: the support radius per pair, or with ``h_of_neighbour`` per node
-    (a pair's is its node's)."""
+    """``_transparency_kernels.transparency_weights`` for the sources ``rows`` of a CSR
+    (P (len(rows), 3) their points, ``reach`` (len(rows),) how far their segments go)
+    against the runs of triangles of ``cracks``; returns the (len(rows),) bool mask of the
+    rows whose weights fell. ``h_pair``: the support radius per pair, or with
+    ``h_of_neighbour`` per node (a pair's is its node's)."""
     rows = np.ascontiguousarray(rows, np.int64)
     P = np.ascontiguousarray(P, float).reshape(-1, 3)
     lowered = np.zeros(len(rows), bool)

@@ -71,12 +71,13 @@ def _keep_cut_for_good(old, old_source: np.ndarray, nbr, source: np.ndarray, cut
     """Pairs that a crack had cut fully stay cut in the rebuilt graph, also those of nodes
     that changed (whose pairs were tested again from their base weights).
 
-    The transparency weights only ever fall (§3.2; ``mls._kernels.transparency_weights``):
-    a pair whose ω' reached 0 is cut for good, and the fronts that cut it are not asked
-    again. Tested afresh, the same segment can cross the crack close to where a front is
-    now (fronts that merged, split or slid along the surface) and come out partly
-    transparent: a parent whose support shrank saw across a crack the material had opened
-    long ago (18 pairs healed in one resampling of the Fig. 11 bar at frame 8)."""
+    The transparency weights only ever fall (§3.2;
+    ``mls._transparency_kernels.transparency_weights``): a pair whose ω' reached 0 is cut
+    for good, and the fronts that cut it are not asked again. Tested afresh, the same
+    segment can cross the crack close to where a front is now (fronts that merged, split or
+    slid along the surface) and come out partly transparent: a parent whose support shrank
+    saw across a crack the material had opened long ago (18 pairs healed in one resampling
+    of the Fig. 11 bar at frame 8)."""
     cut = np.flatnonzero((old.transparency_weight <= 0.0) & (old.weight > 0.0))
     if len(cut) == 0:
         return
