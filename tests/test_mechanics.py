@@ -15,6 +15,7 @@ from phyxel.mechanics.cut_continuity import keep_energy_across_cuts
 from phyxel.mechanics.forces import (
     ForceBuffers,
     compute_internal_forces,
+    displacement_gradients,
     stabilization_coefficients,
 )
 from phyxel.mls import neighborhood
@@ -279,8 +280,9 @@ def test_a_capped_node_stays_strain_free_under_rigid_rotation():
 
 def test_a_passive_node_stays_strain_free_under_rigid_rotation():
     """A node that cracks leave only coplanar neighbours cannot measure its strain (rank 2):
-    it goes passive, with no energy of its own, so a rigid turn costs nothing. With G = 0
-    its stabilisation alone resisted the turn: ½ c Σ w̃ |u_j − u_i|², an energy from nothing."""
+    it goes passive, with no strain energy of its own, and its stabilisation measures the
+    rotation of its neighbours, so a rigid turn costs nothing. With G = 0 its stabilisation
+    alone resisted the turn: ½ c Σ w̃ |u_j − u_i|², an energy from nothing."""
     nodes, nbr, buffers = _block(jitter=0.0)
     i = _cut_to_a_slab(nodes, nbr, keep=0.01)
     assert nbr.rank[i] < 3
@@ -289,6 +291,7 @@ def test_a_passive_node_stays_strain_free_under_rigid_rotation():
     compute_internal_forces(nodes, nbr, _params(kv=1e6), buffers)
     assert np.max(np.abs(buffers.force)) < 1e-10 * E_SOFT * 1e-3 / 0.2
     assert buffers.energy.sum() < 1e-13 * E_SOFT * nodes.volume.sum()
+    assert np.allclose(buffers.G[i], R - np.eye(3), atol=1e-12)  # it turns with them
 
 
 def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
@@ -313,7 +316,73 @@ def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
         compute_internal_forces(nodes, nbr, _params(), buffers)
         energies[threshold] = buffers.energy[i] / (E_SOFT * nodes.volume[i])
     assert energies[0.0] > 0.01
-    assert energies[passive] == 0.0
+    # what is left is its tether: the stabilisation of the 1% pairs (test below)
+    assert energies[passive] < 0.1 * energies[0.0]
+
+
+def _passive_deformed(seed=3, amplitude=0.01):
+    """A deformed, turned block with a passive node (its neighbours cut to a plane)."""
+    nodes, nbr, buffers = _block(jitter=0.0)
+    i = _cut_to_a_slab(nodes, nbr, keep=0.01)
+    assert nbr.rank[i] < 3 and nbr.stiffness_weight[i] == 0.0
+    rng = np.random.default_rng(seed)
+    R = Rotation.random(random_state=seed).as_matrix()
+    G = np.eye(3) + rng.normal(size=(3, 3)) * 0.05
+    X = nodes.rest_position
+    nodes.displacement[:] = X @ (R @ G).T - X + rng.normal(size=X.shape) * amplitude
+    return nodes, nbr, buffers, i
+
+
+def test_a_passive_node_is_held_by_its_neighbours_rotation():
+    """A passive node's energy is its stabilisation with the best-fit rotation of its
+    visible neighbours for its gradient, ½ c Σ w̃ |x_ij − R X_ij|² (R here by scipy's
+    Kabsch fit), and it reports that rotation as its gradient, R − I. Without it, a sliver
+    of passive nodes between cracks (the plate's top layer cut from the bottom one) drifted
+    off its piece, its surfels up to 8 support radii from any node."""
+    nodes, nbr, buffers, i = _passive_deformed()
+    compute_internal_forces(nodes, nbr, _params(), buffers)
+    pairs = slice(nbr.offsets[i], nbr.offsets[i + 1])
+    j, w = nbr.indices[pairs], nbr.mls_weight[pairs]
+    seen = (nbr.transparency_weight[pairs] > 0) & (j != i)
+    X = nodes.rest_position[j] - nodes.rest_position[i]
+    x = X + nodes.displacement[j] - nodes.displacement[i]
+    R = Rotation.align_vectors(x[seen], X[seen], weights=nbr.transparency_weight[pairs][seen])
+    R = R[0].as_matrix()
+    r = x - X @ R.T
+    expected = 0.5 * buffers.stab_coef[i] * np.sum(w[seen] * np.sum(r[seen] ** 2, axis=1))
+    assert expected > 0.0
+    assert buffers.energy[i] == pytest.approx(expected, rel=1e-9)
+    assert np.allclose(buffers.G[i], R - np.eye(3), atol=1e-9)
+    assert np.allclose(displacement_gradients(nodes, nbr)[i], R - np.eye(3), atol=1e-9)
+    assert np.all(buffers.stress[i] == 0.0)
+
+
+def test_a_passive_nodes_tether_is_conservative_and_free_of_net_force_and_torque():
+    """The tether's forces are the negative gradient of its energy (R minimises it, so its
+    change drops out), and with its damping they add no net force or torque."""
+    nodes, nbr, buffers, i = _passive_deformed()
+    params = _params()
+    force = compute_internal_forces(nodes, nbr, params, buffers).copy()
+    u0 = nodes.displacement.copy()
+    neighbour = int(nbr.indices[nbr.offsets[i]])
+    eps, worst = 1e-7, 0.0
+    for node, axis in [(i, 0), (i, 1), (i, 2), (neighbour, 2)]:
+        energies = []
+        for sign in (1, -1):
+            nodes.displacement[:] = u0
+            nodes.displacement[node, axis] += sign * eps
+            compute_internal_forces(nodes, nbr, params, buffers)
+            energies.append(buffers.energy.sum())
+        fd = -(energies[0] - energies[1]) / (2 * eps)
+        worst = max(worst, abs(fd - force[node, axis]) / np.abs(force[node]).max())
+    assert worst < 1e-5
+    nodes.displacement[:] = u0
+    nodes.velocity[:] = np.random.default_rng(4).normal(size=force.shape)
+    f = compute_internal_forces(nodes, nbr, _params(damping=0.01), buffers)
+    total = np.abs(f).sum()
+    assert np.abs(f.sum(0)).max() < 1e-12 * total
+    torque = np.cross(nodes.position, f).sum(0)
+    assert np.abs(torque).max() < 1e-11 * total * np.abs(nodes.position).max()
 
 
 def test_a_passive_node_reports_no_stress():
@@ -324,7 +393,8 @@ def test_a_passive_node_reports_no_stress():
     i = _cut_to_a_slab(nodes, nbr, keep=0.01)
     nodes.plastic_strain[i] = [0.2, 0.0, 0.0, 0.0, 0.0, 0.1]
     compute_internal_forces(nodes, nbr, _params(), buffers)
-    assert np.all(buffers.stress[i] == 0.0) and buffers.energy[i] == 0.0
+    assert np.all(buffers.stress[i] == 0.0)
+    assert buffers.energy[i] < 1e-13 * E_SOFT * nodes.volume[i]  # at rest: round-off only
 
 
 def _twisted(nodes, turns_per_metre=0.8):
@@ -387,7 +457,7 @@ def test_a_node_left_a_thin_slab_of_neighbours_goes_passive(monkeypatch):
     """Cut to the neighbours within a quarter spacing of its plane (eigenvalue ratio of A
     about 0.003), a node fits the gradient across the slab from those small offsets alone:
     under a twist it reads a G twenty times off its uncut one. Below PASSIVE_RCOND it reads
-    nothing and holds no energy."""
+    no strain and holds only its tether's energy."""
     errors, energies, passive = {}, {}, neighborhood.PASSIVE_RCOND
     for threshold in (passive, 0.0):
         monkeypatch.setattr(neighborhood, "PASSIVE_RCOND", threshold)
@@ -402,4 +472,5 @@ def test_a_node_left_a_thin_slab_of_neighbours_goes_passive(monkeypatch):
         errors[threshold] = np.linalg.norm(buffers.G[i] - uncut[i]) / np.linalg.norm(uncut[i])
         energies[threshold] = buffers.energy[i]
     assert errors[0.0] > 5.0
-    assert energies[passive] == 0.0
+    # passive, only its tether is left: the stabilisation against its neighbours' rotation
+    assert energies[passive] < 0.01 * energies[0.0]

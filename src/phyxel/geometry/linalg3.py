@@ -6,7 +6,7 @@ import numpy as np
 
 from phyxel._jit import njit
 
-__all__ = ["cofactor", "jacobi_rotate", "symmetric_eigen"]
+__all__ = ["cofactor", "jacobi_rotate", "nearest_rotation", "symmetric_eigen"]
 
 
 @njit(inline="always")
@@ -61,3 +61,15 @@ def symmetric_eigen(a, q):
         jacobi_rotate(a, q, 0, 1)
         jacobi_rotate(a, q, 0, 2)
         jacobi_rotate(a, q, 1, 2)
+
+
+@njit(inline="always")
+def nearest_rotation(h):
+    """The rotation R maximising tr(Rᵀ h) for a 3×3 ``h`` (a new array): the rotation of the
+    Kabsch / orthogonal Procrustes fit, R = U diag(1, 1, det(U Vᵀ)) Vᵀ from h = U Σ Vᵀ
+    (Golub and Van Loan, §6.4). Proper (det R = 1) also for a rank-deficient ``h``."""
+    u, _, vt = np.linalg.svd(h)
+    if np.linalg.det(u @ vt) < 0.0:
+        for a in range(3):
+            u[a, 2] = -u[a, 2]
+    return u @ vt

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel._jit import njit, njit_parallel, prange
-from phyxel.geometry.linalg3 import cofactor, symmetric_eigen
+from phyxel.geometry.linalg3 import cofactor, nearest_rotation, symmetric_eigen
 from phyxel.mls._kernels import nodal_gradient
 
 # columns of the (m, 8) material parameter table
@@ -248,6 +248,106 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
                 ee = e0 * e0 + e1 * e1 + e2 * e2
                 if ee > 0.0:
                     sd = ct * w[k] * (r0 * e0 + r1 * e1 + r2 * e2) / ee
+                    q0 += sd * e0
+                    q1 += sd * e1
+                    q2 += sd * e2
+            out_pair[k, 0] = q0
+            out_pair[k, 1] = q1
+            out_pair[k, 2] = q2
+            a0 += q0
+            a1 += q1
+            a2 += q2
+        out_self[i, 0] = a0
+        out_self[i, 1] = a1
+        out_self[i, 2] = a2
+        out_energy[i] = energy
+
+
+# --- passive nodes: held by the rotation of their neighbours ------------------------------
+@njit
+def neighbour_rotation(i, start, stop, indices, w, X, u):
+    """The rotation R_i that best maps node i's visible rest offsets X_ij onto their current
+    x_ij = X_ij + u_j − u_i (weights w, orthogonal Procrustes), and the weight sum Σ_j w_ij
+    (0: no visible neighbour, R = I). Exact for any rigid motion; a rest offset plane
+    (rank 2, which a passive node may have) still fixes R."""
+    h = np.zeros((3, 3))
+    total = 0.0
+    for k in range(start, stop):
+        j = indices[k]
+        wk = w[k]
+        if wk <= 0.0 or j == i:
+            continue
+        total += wk
+        for a in range(3):
+            xa = X[j, a] - X[i, a] + u[j, a] - u[i, a]
+            for b in range(3):
+                h[a, b] += wk * xa * (X[j, b] - X[i, b])
+    if total == 0.0:
+        return np.eye(3), 0.0
+    return nearest_rotation(h), total
+
+
+@njit_parallel
+def passive_gradients(passive, offsets, indices, w, X, u, out_G):
+    """G_i = R_i − I for the passive nodes (``neighbour_rotation``; 0 with no visible
+    neighbour): the gradient the surfels and the contact normals move with where the node
+    cannot measure a strain."""
+    for t in prange(passive.shape[0]):
+        i = passive[t]
+        R, _ = neighbour_rotation(i, offsets[i], offsets[i + 1], indices, w, X, u)
+        for a in range(3):
+            for b in range(3):
+                out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)
+
+
+@njit_parallel
+def passive_tether(passive, offsets, indices, w_fit, w, X, u, v, stab_coef, material, params,
+                   out_G, out_energy, out_pair, out_self):
+    """Energy and pair terms of the passive nodes (they measure no strain): the
+    stabilisation with the neighbours' rotation for the gradient,
+    W_i = ½ c_i Σ_j w̃_ij |x_ij − R_i X_ij|², R_i = argmin over rotations (``w_fit``, the
+    transparency weights). R_i minimises W_i, so ∂W_i/∂u_j = c_i w̃_ij r_ij exactly
+    (envelope theorem; the pair term of the stabilisation with G_i = R_i − I): conservative,
+    zero for any rigid motion, free of net force and torque. Damped like the stabilisation,
+    by the central rate c_i τ w̃_ij ((v_j − v_i)·x_ij) x_ij / |x_ij|² (zero for a rigid turn)."""
+    for t in prange(passive.shape[0]):
+        i = passive[t]
+        start = offsets[i]
+        stop = offsets[i + 1]
+        R, total = neighbour_rotation(i, start, stop, indices, w_fit, X, u)
+        for a in range(3):
+            for b in range(3):
+                out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)
+        ci = stab_coef[i]
+        ct = ci * params[material[i], DAMPING]
+        energy = 0.0
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        for k in range(start, stop):
+            j = indices[k]
+            q0 = 0.0
+            q1 = 0.0
+            q2 = 0.0
+            if total > 0.0 and w[k] > 0.0 and j != i:
+                X0 = X[j, 0] - X[i, 0]
+                X1 = X[j, 1] - X[i, 1]
+                X2 = X[j, 2] - X[i, 2]
+                e0 = X0 + u[j, 0] - u[i, 0]
+                e1 = X1 + u[j, 1] - u[i, 1]
+                e2 = X2 + u[j, 2] - u[i, 2]
+                r0 = e0 - (R[0, 0] * X0 + R[0, 1] * X1 + R[0, 2] * X2)
+                r1 = e1 - (R[1, 0] * X0 + R[1, 1] * X1 + R[1, 2] * X2)
+                r2 = e2 - (R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2)
+                cw = ci * w[k]
+                energy += 0.5 * cw * (r0 * r0 + r1 * r1 + r2 * r2)
+                q0 = cw * r0
+                q1 = cw * r1
+                q2 = cw * r2
+                ee = e0 * e0 + e1 * e1 + e2 * e2
+                if ct > 0.0 and ee > 0.0:
+                    sd = ct * w[k] * ((v[j, 0] - v[i, 0]) * e0 + (v[j, 1] - v[i, 1]) * e1
+                                      + (v[j, 2] - v[i, 2]) * e2) / ee
                     q0 += sd * e0
                     q1 += sd * e1
                     q2 += sd * e2

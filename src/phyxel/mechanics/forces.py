@@ -84,6 +84,7 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
     """
     volume, stab = nodes.volume, buffers.stab_coef
+    passive = _passive(nbr)
     if nbr.stiffness_weight is not None:  # capped and passive cut nodes (Neighborhood)
         volume = volume * nbr.stiffness_weight
         stab = np.where(nbr.stiffness_weight > 0.0, stab, 0.0)
@@ -93,18 +94,37 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
         params, dt, update_plastic, nodes.plastic_strain, buffers.G, buffers.stress,
         buffers.energy, buffers.pair, buffers.self_term,
     )
+    if len(passive):
+        # a passive node measures no strain (G = 0 from its d): its kernel stress, −C : E_p,
+        # is not a stress of the material (E_p may hold a cut-continuity offset), and cracks
+        # read it. It is held to its visible neighbours by its stabilisation measured
+        # against their rotation (``_kernels.passive_tether``): with nothing, a sliver of
+        # passive nodes left between cracks drifted off its piece with its surfels.
+        buffers.stress[passive] = 0.0
+        _kernels.passive_tether(passive, nbr.offsets, nbr.indices, nbr.transparency_weight,
+                                nbr.mls_weight, nodes.rest_position, nodes.displacement,
+                                nodes.velocity, buffers.stab_coef, nodes.material, params,
+                                buffers.G, buffers.energy, buffers.pair, buffers.self_term)
     _kernels.gather_forces(nbr.incoming_offsets, nbr.incoming_pairs, buffers.pair,
                            buffers.self_term, buffers.force)
-    if nbr.stiffness_weight is not None:
-        # a passive node measures no strain (G = 0): its kernel stress, −C : E_p, is not a
-        # stress of the material (E_p may hold a cut-continuity offset), and cracks read it
-        buffers.stress[nbr.stiffness_weight == 0.0] = 0.0
     return buffers.force
 
 
+def _passive(nbr: Neighborhood) -> np.ndarray:
+    """(p,) int64 the passive nodes (``Neighborhood``: stiffness_weight 0)."""
+    if nbr.stiffness_weight is None:
+        return np.zeros(0, np.int64)
+    return np.flatnonzero(nbr.stiffness_weight == 0.0)
+
+
 def displacement_gradients(nodes, nbr: Neighborhood) -> np.ndarray:
-    """(n, 3, 3) float64 ∂u/∂X at the nodes for the current displacement (a new array)."""
+    """(n, 3, 3) float64 ∂u/∂X at the nodes for the current displacement (a new array); at
+    the passive nodes, which measure none, R − I of their neighbours' rotation."""
     G = np.empty((nodes.count, 3, 3))
     displacement_gradients_kernel(nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight,
                                   nodes.displacement, G)
+    passive = _passive(nbr)
+    if len(passive):  # the rotation of their visible neighbours (as in the forces)
+        _kernels.passive_gradients(passive, nbr.offsets, nbr.indices, nbr.transparency_weight,
+                                   nodes.rest_position, nodes.displacement, G)
     return G

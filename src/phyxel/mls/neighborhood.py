@@ -125,9 +125,10 @@ class Neighborhood:
         )
         # A node whose visible neighbours no longer span 3D (a sliver left by cracks:
         # PASSIVE_RCOND), or weigh less than PASSIVE_OMEGA uncut ones, cannot measure its
-        # strain: it goes passive (d = 0 and stiffness_weight = 0: no stress, no energy, not
-        # even the stabilisation's, which with G = 0 would resist a rigid turn) and moves
-        # with the forces of the nodes that still see it.
+        # strain: it goes passive (d = 0 and stiffness_weight = 0: no stress, no strain
+        # energy). Its stabilisation, which with G = 0 would resist a rigid turn, measures
+        # the rotation of its visible neighbours instead (``mechanics.forces``: a tether
+        # that is zero for any rigid motion), and its G is that rotation's R − I.
         # A node cut so that its visible neighbours barely span a direction would be far
         # stiffer than the time step allows (its stiffness scales with tr A⁻¹): its energy
         # counts by stiffness_weight ≤ 1 so it is never more than STIFFNESS_CAP times as
