@@ -307,6 +307,46 @@ def test_heaviest_part_of_each_point_by_brute_force():
     assert (parts > 1).sum() > 50 and (parts == 0).sum() > 5
 
 
+def test_parted_pairs_by_brute_force():
+    """``parted_pairs`` (``fracture.surfel_parts.follow_parted_nodes``) against its
+    definition: each node's expansion X_j + u_j + (I + G_j)(P − X_j) places the point; the
+    group of node g is the nodes placing it within the larger reach of the two; the heaviest
+    group is kept (the first among equals), the rest of a point's weighted pairs dropped,
+    and nothing where every place agrees with the heaviest node's."""
+    rng = np.random.default_rng(7)
+    n, m = 80, 400
+    X = rng.uniform(-1, 1, (n, 3))
+    G = rng.normal(size=(n, 3, 3)) * 0.3  # a smooth field would place every point alike
+    u = rng.normal(size=(n, 3)) * 0.2
+    u[rng.random(n) < 0.3] += 5.0  # nodes that flew off
+    reach = rng.uniform(0.5, 1.0, n)
+    counts = rng.integers(0, 8, m)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    indices = rng.integers(0, n, offsets[-1]).astype(np.int32)
+    weight = np.round(rng.uniform(-0.2, 1.0, offsets[-1]) * 4) / 4  # zeros, ties
+    P = rng.uniform(-1, 1, (m, 3))
+    drop = np.ones(offsets[-1], np.bool_)
+    mls_kernels.parted_pairs(offsets, indices, weight, P, X, u, G, reach, drop)
+    parted = 0
+    for p in range(m):
+        k = np.arange(offsets[p], offsets[p + 1])
+        j = indices[k]
+        place = X[j] + u[j] + P[p] - X[j] + np.einsum("kab,kb->ka", G[j], P[p] - X[j])
+        live = weight[k] > 0
+        agree = (np.linalg.norm(place[:, None] - place[None], axis=2)
+                 <= np.maximum(reach[j][:, None], reach[j][None]))
+        want = np.zeros(len(k), bool)
+        if live.any():
+            heavy = int(np.flatnonzero(weight[k] == weight[k][live].max())[0])
+            if not agree[heavy, live].all():
+                mass = np.where(live, (agree & live[None]) @ weight[k], -1.0)
+                best = int(np.argmax(mass))
+                want = live & ~agree[best]
+                parted += 1
+        np.testing.assert_array_equal(drop[k], want)
+    assert parted > 50
+
+
 def test_segment_tests_read_the_same_radius_per_node_as_per_pair():
     """A surfel pair's support radius is its node's: read from the node (h_of_neighbour,
     no pair-sized copy) the weights, cuts and lowered rows are the same to the bit."""

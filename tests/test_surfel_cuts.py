@@ -111,3 +111,35 @@ def test_near_nodes_are_the_nodes_within_the_radius_of_some_point():
     np.testing.assert_array_equal(any_, close.any(axis=0))
     np.testing.assert_array_equal(first, close[group == 0].any(axis=0))
     assert 0 < first.sum() < any_.sum() < 3000
+
+
+def test_surfels_leave_a_node_that_flew_off(monkeypatch):
+    """A node flung ten support radii off the bar (as a node that cracks left without a
+    visible neighbour flies off, still in its piece's part): the surfels that weighed it
+    follow either it or the bar, whichever holds most of their weight, and none is drawn
+    out into the gap between them. With the check off (PARTED = inf), they are."""
+    from phyxel.fracture import surfel_parts
+
+    far, check = {}, surfel_parts.PARTED
+    for parted in (check, np.inf):
+        monkeypatch.setattr(surfel_parts, "PARTED", parted)
+        sim = Simulation(_bar_scene((0.0, 0.0, 0.0), 0.035))
+        nodes = sim.nodes
+        i = int(np.argmin(np.linalg.norm(nodes.rest_position - [0.1, 0.06, 0.0], axis=1)))
+        h = float(nodes.support_radius[i])
+        nbr = sim._world.neighborhood  # cracks left it no visible neighbour; they see it faintly
+        nbr.transparency_weight[nbr.offsets[i]:nbr.offsets[i + 1]] = 0.0
+        nbr.transparency_weight[nbr.indices == i] *= 1e-3
+        touched = np.zeros(nodes.count, bool)
+        touched[nbr.indices[nbr.offsets[i]:nbr.offsets[i + 1]]] = touched[i] = True
+        nbr.refresh(nodes.rest_position, touched)
+        assert len(np.unique(sim.fragments())) == 1  # still in the bar's part
+        nodes.displacement[i] += [0.0, 10.0 * h, 0.0]
+        x, _ = sim.surfels.deformed()
+        node_x = nodes.rest_position + nodes.displacement
+        d = np.linalg.norm(x[:, None] - node_x[None], axis=2).min(axis=1)
+        far[parted] = int((d > h).sum())
+        total = np.bincount(sim._world.embedding.source(), weights=sim._world.embedding.weight)
+        np.testing.assert_allclose(total[total > 0], 1.0, rtol=1e-12)
+    assert far[np.inf] > 10
+    assert far[check] == 0

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from phyxel.fracture.surface import CrackSet
-from phyxel.fracture.surfel_parts import follow_one_part
+from phyxel.fracture.surfel_parts import follow_one_part, follow_parted_nodes
 from phyxel.fracture.surfel_split import split_cut_surfels
 from phyxel.fracture.surfels import visibility_points
 from phyxel.mls import _kernels as mls_kernels
@@ -99,15 +99,19 @@ def _unique_cells(keys: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def settle_surfel_cuts(world) -> None:
-    """Cut the surfel embeddings by the triangles swept since the last call (a no-op when the
-    cracks did not change): every surfel embedded in a node within reach of one is tested,
+    """Cut the surfel embeddings by the triangles swept since the last call (nothing to cut
+    when the cracks did not change): every surfel embedded in a node within reach of one is tested,
     and the partly cut surfel pairs follow the fronts; the outer surfels among them whose disc
     a crack cuts get a copy across it (``surfel_split``); then every surfel follows one part
-    (``surfel_parts``)."""
-    pending = world.pending_cuts
-    if not pending:
-        return
-    triangles, cracks = pending.take()
+    (``surfel_parts``). At every call, the surfels leave the nodes that parted from them
+    (``surfel_parts.follow_parted_nodes``)."""
+    if world.pending_cuts:
+        _settle(world)
+    follow_parted_nodes(world)
+
+
+def _settle(world) -> None:
+    triangles, cracks = world.pending_cuts.take()
     swept = CrackSet(world.crack_surfaces, triangles, cracks)
     nodes, surfels, embedding = world.nodes, world.surfels, world.embedding
     tested = near_nodes(world, [swept.centres], swept)

@@ -17,6 +17,15 @@ leaves where it meets the outer surface lie on the crack's edge, where the swept
 fold, and may see no node at all; the nearest node regardless of side put half of them on
 the piece across the crack (22 of 1,620 fracture surfels of the pulled penny bar), facing
 into it, and left the seam of the other piece open.
+
+The parts are the components of the node graph over ω' > 0, and a pair keeps a little
+weight as long as one of its two nodes sees the other. A node that cracks left without a
+visible neighbour of its own is still in its piece's part when a neighbour sees it, faintly,
+yet nothing holds it there, and it flies off. The surfels that weighed it were drawn out
+between it and its piece, in lines of specks (Fig. 11: 608 surfels more than a support
+radius from any node at frame 30). So, at every read, a surfel whose nodes' expansions put
+it at places more than PARTED support radii apart keeps only the nodes that agree with the
+group holding most of its weight (``follow_parted_nodes``).
 """
 
 from __future__ import annotations
@@ -24,11 +33,16 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel.fracture.surfels import own_side, visibility_points
+from phyxel.mechanics.forces import displacement_gradients
 from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.transparency import _sub_csr, normalise
 from phyxel.state import SHEET_FRACTURE
 
-__all__ = ["follow_one_part"]
+__all__ = ["PARTED", "follow_one_part", "follow_parted_nodes"]
+
+PARTED = 2.0
+"""Nodes whose expansions place a surfel more than this many support radii apart have
+parted (a smooth field, even a gum stretched tenfold, places it within a fraction of one)."""
 
 
 def follow_one_part(world) -> np.ndarray:
@@ -81,3 +95,30 @@ def follow_one_part(world) -> np.ndarray:
         embedding.weight[pairs] = single
         changed.append(blind[moved])
     return np.unique(np.concatenate(changed))
+
+
+def follow_parted_nodes(world) -> np.ndarray:
+    """Drop the embedding pairs of the nodes that have parted from the group holding most of
+    a surfel's weight (see the module docstring; ``mls._kernels.parted_pairs``); returns the
+    surfels whose weights changed. Nothing to do before the first crack."""
+    embedding = world.embedding
+    if not world.crack_surfaces or len(embedding.indices) == 0:
+        return np.zeros(0, np.int64)
+    nodes = world.nodes
+    drop = np.zeros(len(embedding.indices), np.bool_)
+    mls_kernels.parted_pairs(embedding.offsets, embedding.indices, embedding.weight,
+                             world.surfels.rest_position, nodes.rest_position,
+                             nodes.displacement,
+                             displacement_gradients(nodes, world.neighborhood),
+                             PARTED * nodes.support_radius, drop)
+    pairs = np.flatnonzero(drop)
+    if len(pairs) == 0:
+        return np.zeros(0, np.int64)
+    embedding.raw[pairs] = 0.0
+    embedding.weight[pairs] = 0.0
+    rows = np.unique(embedding.source()[pairs])
+    normalise(embedding, rows)  # by the raw weights left; else the weights left
+    sub_offsets, sub = _sub_csr(embedding.offsets, rows)
+    total = np.add.reduceat(embedding.weight[sub], sub_offsets[:-1])
+    embedding.weight[sub] /= np.repeat(total, np.diff(sub_offsets))
+    return rows

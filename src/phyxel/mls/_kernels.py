@@ -481,3 +481,76 @@ def heaviest_parts(offsets, indices, raw, labels, out_best, out_parts):
                 best, best_mass = part, mass
         out_best[p] = best
         out_parts[p] = parts
+
+
+
+@njit(inline="always")
+def _taylor_point(j, p, P, X, u, G):
+    """Where node j's first-order expansion puts point p: X_j + u_j + (I + G_j)(P − X_j)."""
+    r0 = P[p, 0] - X[j, 0]
+    r1 = P[p, 1] - X[j, 1]
+    r2 = P[p, 2] - X[j, 2]
+    return (P[p, 0] + u[j, 0] + G[j, 0, 0] * r0 + G[j, 0, 1] * r1 + G[j, 0, 2] * r2,
+            P[p, 1] + u[j, 1] + G[j, 1, 0] * r0 + G[j, 1, 1] * r1 + G[j, 1, 2] * r2,
+            P[p, 2] + u[j, 2] + G[j, 2, 0] * r0 + G[j, 2, 1] * r1 + G[j, 2, 2] * r2)
+
+
+@njit(inline="always")
+def _agree(k, g, places, indices, reach):
+    """Whether rows k and g of ``places`` lie within the larger reach of their nodes."""
+    limit = max(reach[indices[k]], reach[indices[g]])
+    gap = 0.0
+    for a in range(3):
+        gap += (places[k, a] - places[g, a]) ** 2
+    return gap <= limit * limit
+
+
+@njit_parallel
+def parted_pairs(offsets, indices, weight, P, X, u, G, reach, out_drop):
+    """Per point p of an embedding CSR, the pairs whose node has parted from the point's
+    other nodes: where node j's expansion puts p (``_taylor_point``) lies farther than
+    reach (the larger of the two nodes') from where the group holding most of p's weight
+    puts it. The group of a node g is the nodes that agree with g's place; the group of the
+    largest weight wins (the first among equals). out_drop (nnz,) is set for the pairs of
+    weight > 0 outside it; a point whose places all agree with its heaviest node's keeps
+    every pair (and costs one pass)."""
+    m = offsets.shape[0] - 1
+    for p in prange(m):
+        start, stop = offsets[p], offsets[p + 1]
+        heavy = -1
+        for k in range(start, stop):
+            out_drop[k] = False
+            if weight[k] > 0.0 and (heavy < 0 or weight[k] > weight[heavy]):
+                heavy = k
+        if heavy < 0:
+            continue
+        hx, hy, hz = _taylor_point(indices[heavy], p, P, X, u, G)
+        parted = False
+        for k in range(start, stop):
+            if weight[k] > 0.0 and k != heavy:
+                x, y, z = _taylor_point(indices[k], p, P, X, u, G)
+                limit = max(reach[indices[k]], reach[indices[heavy]])
+                if (x - hx) ** 2 + (y - hy) ** 2 + (z - hz) ** 2 > limit * limit:
+                    parted = True
+                    break
+        if not parted:
+            continue
+        places = np.empty((stop - start, 3))
+        for k in range(start, stop):
+            places[k - start, 0], places[k - start, 1], places[k - start, 2] = \
+                _taylor_point(indices[k], p, P, X, u, G)
+        local = indices[start:stop]
+        best = -1
+        best_mass = -1.0
+        for g in range(stop - start):  # the heaviest group
+            if not weight[start + g] > 0.0:
+                continue
+            mass = 0.0
+            for k in range(stop - start):
+                if weight[start + k] > 0.0 and _agree(k, g, places, local, reach):
+                    mass += weight[start + k]
+            if mass > best_mass:
+                best, best_mass = g, mass
+        for k in range(stop - start):
+            if weight[start + k] > 0.0:
+                out_drop[start + k] = not _agree(k, best, places, local, reach)
