@@ -326,7 +326,7 @@ def test_parted_pairs_by_brute_force():
     weight = np.round(rng.uniform(-0.2, 1.0, offsets[-1]) * 4) / 4  # zeros, ties
     P = rng.uniform(-1, 1, (m, 3))
     drop = np.ones(offsets[-1], np.bool_)
-    mls_kernels.parted_pairs(offsets, indices, weight, P, X, u, G, reach, drop)
+    mls_kernels.parted_pairs(np.arange(m), offsets, indices, weight, P, X, u, G, reach, drop)
     parted = 0
     for p in range(m):
         k = np.arange(offsets[p], offsets[p + 1])
@@ -345,6 +345,12 @@ def test_parted_pairs_by_brute_force():
                 parted += 1
         np.testing.assert_array_equal(drop[k], want)
     assert parted > 50
+    some = np.arange(0, m, 2)  # only the points asked for
+    again = np.ones(offsets[-1], np.bool_)
+    mls_kernels.parted_pairs(some, offsets, indices, weight, P, X, u, G, reach, again)
+    asked = np.isin(np.repeat(np.arange(m), counts), some)
+    np.testing.assert_array_equal(again[asked], drop[asked])
+    assert again[~asked].all()
 
 
 def test_segment_tests_read_the_same_radius_per_node_as_per_pair():

@@ -23,9 +23,11 @@ weight as long as one of its two nodes sees the other. A node that cracks left w
 visible neighbour of its own is still in its piece's part when a neighbour sees it, faintly,
 yet nothing holds it there, and it flies off. The surfels that weighed it were drawn out
 between it and its piece, in lines of specks (Fig. 11: 608 surfels more than a support
-radius from any node at frame 30). So, at every read, a surfel whose nodes' expansions put
-it at places more than PARTED support radii apart keeps only the nodes that agree with the
-group holding most of its weight (``follow_parted_nodes``).
+radius from any node at frame 30). So, at every read, a surfel of a passive node
+(``mls.neighborhood``; an active node is held to its piece by its strain energy) that has
+moved apart from all its neighbours, and whose nodes' expansions put it at places more than PARTED
+support radii apart, keeps only the nodes that agree with the group holding most of its
+weight (``follow_parted_nodes``).
 """
 
 from __future__ import annotations
@@ -104,13 +106,29 @@ def follow_parted_nodes(world) -> np.ndarray:
     embedding = world.embedding
     if not world.crack_surfaces or len(embedding.indices) == 0:
         return np.zeros(0, np.int64)
-    nodes = world.nodes
+    nbr, nodes = world.neighborhood, world.nodes
+    if nbr.stiffness_weight is None:
+        return np.zeros(0, np.int64)
+    # an active node is held to its piece by its strain energy: only a passive one parts,
+    # and only the surfels of a passive node that moved apart from all its neighbours are
+    # tested
+    passive = np.flatnonzero(nbr.stiffness_weight == 0.0)
+    if len(passive) == 0:
+        return np.zeros(0, np.int64)
+    X, u, G = nodes.rest_position, nodes.displacement, displacement_gradients(nodes, nbr)
+    reach = PARTED * nodes.support_radius
+    adrift = np.zeros(len(passive), np.bool_)
+    mls_kernels.nodes_adrift(passive, nbr.offsets, nbr.indices, X, u, G, reach, adrift)
+    if not adrift.any():
+        return np.zeros(0, np.int64)
+    loose = np.zeros(nodes.count, np.bool_)
+    loose[passive[adrift]] = True
+    suspects = np.zeros(world.surfels.count, np.bool_)
+    mls_kernels.rows_with_any(embedding.offsets, embedding.indices, loose, suspects)
     drop = np.zeros(len(embedding.indices), np.bool_)
-    mls_kernels.parted_pairs(embedding.offsets, embedding.indices, embedding.weight,
-                             world.surfels.rest_position, nodes.rest_position,
-                             nodes.displacement,
-                             displacement_gradients(nodes, world.neighborhood),
-                             PARTED * nodes.support_radius, drop)
+    mls_kernels.parted_pairs(np.flatnonzero(suspects), embedding.offsets, embedding.indices,
+                             embedding.weight, world.surfels.rest_position, X, u, G, reach,
+                             drop)
     pairs = np.flatnonzero(drop)
     if len(pairs) == 0:
         return np.zeros(0, np.int64)

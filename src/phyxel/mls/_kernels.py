@@ -506,16 +506,16 @@ def _agree(k, g, places, indices, reach):
 
 
 @njit_parallel
-def parted_pairs(offsets, indices, weight, P, X, u, G, reach, out_drop):
-    """Per point p of an embedding CSR, the pairs whose node has parted from the point's
+def parted_pairs(rows, offsets, indices, weight, P, X, u, G, reach, out_drop):
+    """Per point p in ``rows`` of an embedding CSR, the pairs whose node has parted from the point's
     other nodes: where node j's expansion puts p (``_taylor_point``) lies farther than
     reach (the larger of the two nodes') from where the group holding most of p's weight
     puts it. The group of a node g is the nodes that agree with g's place; the group of the
     largest weight wins (the first among equals). out_drop (nnz,) is set for the pairs of
     weight > 0 outside it; a point whose places all agree with its heaviest node's keeps
-    every pair (and costs one pass)."""
-    m = offsets.shape[0] - 1
-    for p in prange(m):
+    every pair (and costs one pass). Pairs of the other points are left as they are."""
+    for t in prange(rows.shape[0]):
+        p = rows[t]
         start, stop = offsets[p], offsets[p + 1]
         heavy = -1
         for k in range(start, stop):
@@ -554,3 +554,24 @@ def parted_pairs(offsets, indices, weight, P, X, u, G, reach, out_drop):
         for k in range(stop - start):
             if weight[start + k] > 0.0:
                 out_drop[start + k] = not _agree(k, best, places, local, reach)
+
+
+@njit_parallel
+def nodes_adrift(candidates, offsets, indices, X, u, G, reach, out):
+    """out[t] = True if node i = candidates[t] lies farther than reach_i from where every
+    node j of its row (cut or not) puts it by j's expansion, X_j + u_j + (I + G_j)(X_i − X_j):
+    it moved apart from all its neighbours (``parted_pairs`` then decides for its points).
+    A node on a crack's face, held by the neighbours on its side, is not adrift."""
+    for t in prange(candidates.shape[0]):
+        i = candidates[t]
+        adrift = offsets[i + 1] > offsets[i]
+        limit = reach[i] * reach[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            x, y, z = _taylor_point(j, i, X, X, u, G)
+            gap = ((x - X[i, 0] - u[i, 0]) ** 2 + (y - X[i, 1] - u[i, 1]) ** 2
+                   + (z - X[i, 2] - u[i, 2]) ** 2)
+            if gap <= limit:
+                adrift = False
+                break
+        out[t] = adrift
