@@ -91,6 +91,9 @@ class World:
     """The node nearest each point where a crack node's stress is read."""
     reading_places: object = None
     """``fracture.front_stress.ReadingPlaces``: where the fronts' stress was last read."""
+    parted_key: tuple | None = None
+    """The state the surfels last left their parted nodes in
+    (``fracture.surfel_parts.follow_parted_nodes``); None after their weights changed."""
 
     def __post_init__(self):
         if self.pair_cuts is None:

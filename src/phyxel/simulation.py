@@ -230,6 +230,7 @@ class Simulation:
                                    cracks, cuts=w.pair_cuts)
         cut_embedding(w.embedding, lambda rows: visibility_points(w.surfels, rows),
                       nodes.rest_position, nodes.support_radius, cracks, cuts=w.surfel_cuts)
+        w.parted_key = None
         self._update_forces()
         return changed
 

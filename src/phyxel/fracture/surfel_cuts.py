@@ -111,6 +111,7 @@ def settle_surfel_cuts(world) -> None:
 
 
 def _settle(world) -> None:
+    world.parted_key = None  # the weights change
     triangles, cracks = world.pending_cuts.take()
     swept = CrackSet(world.crack_surfaces, triangles, cracks)
     nodes, surfels, embedding = world.nodes, world.surfels, world.embedding

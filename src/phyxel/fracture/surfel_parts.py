@@ -102,13 +102,17 @@ def follow_one_part(world) -> np.ndarray:
 def follow_parted_nodes(world) -> np.ndarray:
     """Drop the embedding pairs of the nodes that have parted from the group holding most of
     a surfel's weight (see the module docstring; ``mls._kernels.parted_pairs``); returns the
-    surfels whose weights changed. Nothing to do before the first crack."""
-    embedding = world.embedding
-    if not world.crack_surfaces or len(embedding.indices) == 0:
+    surfels whose weights changed. Nothing to do before the first crack, nor again for the
+    same displacement and embedding (``World.parted_key``, which whatever changes the
+    surfels' weights clears)."""
+    embedding, nbr, nodes = world.embedding, world.neighborhood, world.nodes
+    if not world.crack_surfaces or len(embedding.indices) == 0 or nbr.stiffness_weight is None:
         return np.zeros(0, np.int64)
-    nbr, nodes = world.neighborhood, world.nodes
-    if nbr.stiffness_weight is None:
+    # the surfels are read several times a frame (the frame, its PLY, its splat axes)
+    key = (id(embedding), len(embedding.indices), hash(nodes.displacement.tobytes()))
+    if world.parted_key == key:
         return np.zeros(0, np.int64)
+    world.parted_key = key
     # an active node is held to its piece by its strain energy: only a passive one parts,
     # and only the surfels of a passive node that moved apart from all its neighbours are
     # tested
