@@ -505,9 +505,10 @@ def test_part_labels_are_the_weak_components_of_the_live_pairs_as_scipy_numbers_
 
 def test_kept_surface_planes_equal_planes_computed_afresh_while_a_plate_shatters(monkeypatch):
     """The contact planes are refreshed only near what changed (new surfels, newly cut
-    pairs, new crack triangles) and kept when the parts change; after every contact stage of
-    a shattering plate they must equal the planes computed from scratch (as sets: the slot
-    order may differ). Missing the crack triangles that grow past a node whose pairs were
+    pairs, new crack triangles) and kept when the parts change, and the closest crack points
+    from each step's new triangles only; after every contact stage of a shattering plate they
+    must equal the planes and points computed from scratch (as sets: the slot order may
+    differ). Missing the crack triangles that grow past a node whose pairs were
     already cut left nodes reading their fracture face up to 7 mm (half a spacing) away."""
     from pathlib import Path
 
@@ -523,7 +524,11 @@ def test_kept_surface_planes_equal_planes_computed_afresh_while_a_plate_shatters
         top = world.contact.topology if world.contact is not None else None
         if top is None or top.depth is None:
             return
-        depth, _ = topology._surface_planes(world)
+        point, distance = topology._closest_crack_points(world)  # over every triangle
+        depth, _ = topology._surface_planes(world, point, distance)
+        close = distance < world.nodes.spacing  # kept from the new triangles of each step
+        checked.append(int(np.count_nonzero(np.abs(top.crack_distance - distance)[close]
+                                            > 1e-12)))
         fresh = np.sort(np.where(np.isinf(depth), -1.0, depth), axis=1)
         kept = np.sort(np.where(np.isinf(top.depth), -1.0, top.depth), axis=1)
         checked.append(int(np.count_nonzero(np.abs(fresh - kept).max(axis=1) > 1e-12)))

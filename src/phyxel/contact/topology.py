@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 from phyxel.contact import _kernels
 from phyxel.contact.surfel_grid import surfel_planes
 from phyxel.fracture.stage import all_cracks
+from phyxel.fracture.surface import CrackSet
 from phyxel.integrate._kernels import RIGID
 from phyxel.mls.embedding import node_grid, nodes_near
 
@@ -76,6 +77,14 @@ class Topology:
     """``world.rereferences`` when the planes were computed (rest space moved since: redo)."""
     triangles: list = field(default_factory=list)
     """Each crack's triangle count when the planes were last brought up to date."""
+    crack_point: np.ndarray | None = None
+    """(n, 3) the closest point on every crack triangle whose bounding sphere comes within
+    the node's spacing, and crack_distance (n,) its distance (inf: none). Kept as the
+    cracks grow, from their new triangles only: a crack only gains triangles, so the
+    closest point only comes nearer (Fig. 11 at frame 16 has 250k, 2–4k of them in reach
+    of a node near its centre, and asking all of them for the ~100 nodes near a step's new
+    ones was 30% of the step)."""
+    crack_distance: np.ndarray | None = None
 
     @property
     def rigid_count(self) -> int:
@@ -191,9 +200,12 @@ def _build(world, key: tuple, cut: int, state, old: Topology | None = None) -> T
                 and old.key[2] <= world.surfels.count):
             # the planes are geometry, not parts: only those near this change are redone
             top.depth, top.rest_normal = old.depth, old.rest_normal
+            top.crack_point, top.crack_distance = old.crack_point, old.crack_distance
             _replane(world, old, top.depth, top.rest_normal)
         else:
-            top.depth, top.rest_normal = _surface_planes(world)
+            top.crack_point, top.crack_distance = _closest_crack_points(world)
+            top.depth, top.rest_normal = _surface_planes(world, top.crack_point,
+                                                         top.crack_distance)
         _set_candidates(top, nodes)
     top.tolerance = _born_tolerance(old, labels, parts)
     top.origin = _origin(old, nodes.count)
@@ -220,11 +232,38 @@ SURFEL_SEARCH = 1.5
 """Surfels within this many node spacings of a node bound its local surface."""
 
 
-def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | None = None,
+def _closest_crack_points(world, rows: np.ndarray | None = None,
+                          triangles: np.ndarray | None = None, point: np.ndarray | None = None,
+                          distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per node, the closest point (n, 3) on the crack triangles whose bounding sphere comes
+    within its spacing and its distance (n,) (inf: none) (``Topology.crack_point``): of all
+    nodes over every crack, or, given ``rows``, ``triangles`` (t, 3, 3) and the points and
+    distances so far, of those rows brought up to date with those triangles (in place)."""
+    nodes = world.nodes
+    if rows is None:
+        n = nodes.count
+        point, distance = np.zeros((n, 3)), np.full(n, np.inf)
+        if world.crack_surfaces:
+            cracks = all_cracks(world)
+            if len(cracks):
+                _, point, distance = cracks.closest(nodes.rest_position, nodes.spacing)
+        return point, distance
+    if len(rows) and len(triangles):
+        cracks = CrackSet([], triangles, np.zeros(len(triangles), np.int32))
+        _, near, gap = cracks.closest(nodes.rest_position[rows], nodes.spacing[rows])
+        nearer = gap < distance[rows]
+        point[rows[nearer]], distance[rows[nearer]] = near[nearer], gap[nearer]
+    return point, distance
+
+
+def _surface_planes(world, crack_point: np.ndarray, crack_distance: np.ndarray,
+                    rows: np.ndarray | None = None, depth: np.ndarray | None = None,
                     normal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per node: the depths (n, PLANES) and outward rest normals (n, PLANES, 3) of its
-    surface planes, from the surfels of its body within SURFEL_SEARCH spacings. With
-    ``rows`` (node indices), only those rows of ``depth`` and ``normal`` are recomputed."""
+    surface planes, from the surfels of its body within SURFEL_SEARCH spacings and, for a
+    node with a cut pair, the closest crack point (``crack_point``, ``crack_distance``:
+    ``_closest_crack_points``). With ``rows`` (node indices), only those rows of ``depth``
+    and ``normal`` are recomputed."""
     nodes, surfels = world.nodes, world.surfels
     n = nodes.count
     if rows is None:
@@ -238,15 +277,14 @@ def _surface_planes(world, rows: np.ndarray | None = None, depth: np.ndarray | N
     nbr = world.neighborhood
     cut = nbr.transparency_weight <= 0.0
     if cut.any() and world.crack_surfaces:
-        cracks = all_cracks(world)
-        if len(cracks):
-            touched = np.zeros(n, bool)
-            touched[nbr.sources()[cut]] = True
-            touched[nbr.indices[cut]] = True
-            near = rows[touched[rows]]
-            _, closest, distance = cracks.closest(nodes.rest_position[near], nodes.spacing[near])
-            _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64), closest,
-                                      distance, nodes.spacing, normal, depth)
+        touched = np.zeros(n, bool)
+        touched[nbr.sources()[cut]] = True
+        touched[nbr.indices[cut]] = True
+        near = rows[touched[rows]]
+        _kernels.add_crack_planes(nodes.rest_position, near.astype(np.int64),
+                                  np.ascontiguousarray(crack_point[near]),
+                                  np.ascontiguousarray(crack_distance[near]), nodes.spacing,
+                                  normal, depth)
     return depth, normal
 
 
@@ -262,6 +300,7 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
     dirty[nbr.indices[fresh]] = True
     new_surfels = world.surfels.rest_position[top.key[2]:]
     new_triangles = _new_triangles(world, top.triangles)
+    near_triangles = np.zeros(nodes.count, bool)
     if len(new_surfels) or len(new_triangles):
         reach = SURFEL_SEARCH * float(nodes.spacing.max())
         centres = new_triangles.mean(axis=1)
@@ -277,13 +316,17 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
         dirty |= _within_own_reach(nodes.rest_position, new_surfels, SURFEL_SEARCH * nodes.spacing,
                                    nodes_near(nodes.rest_position, new_surfels, reach,
                                               grid=grid)[0])
-        dirty |= _within_own_reach(nodes.rest_position, centres, nodes.spacing + radius,
-                                   nodes_near(nodes.rest_position, centres, beyond,
-                                              grid=grid)[0])
+        near_triangles = _within_own_reach(nodes.rest_position, centres,
+                                           nodes.spacing + radius,
+                                           nodes_near(nodes.rest_position, centres, beyond,
+                                                      grid=grid)[0])
+        dirty |= near_triangles
+    _closest_crack_points(world, np.flatnonzero(near_triangles), new_triangles,
+                          top.crack_point, top.crack_distance)
     rows = np.flatnonzero(dirty)
     if len(rows) == 0:
         return False
-    _surface_planes(world, rows, depth, normal)
+    _surface_planes(world, top.crack_point, top.crack_distance, rows, depth, normal)
     return True
 
 
