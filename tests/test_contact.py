@@ -527,7 +527,7 @@ def test_kept_surface_planes_equal_planes_computed_afresh_while_a_plate_shatters
         point, distance = topology._closest_crack_points(world)  # over every triangle
         depth, _ = topology._surface_planes(world, point, distance)
         close = distance < world.nodes.spacing  # kept from the new triangles of each step
-        checked.append(int(np.count_nonzero(np.abs(top.crack_distance - distance)[close]
+        checked.append(int(np.count_nonzero(np.abs(top.crack_distance[close] - distance[close])
                                             > 1e-12)))
         fresh = np.sort(np.where(np.isinf(depth), -1.0, depth), axis=1)
         kept = np.sort(np.where(np.isinf(top.depth), -1.0, top.depth), axis=1)
