@@ -175,46 +175,57 @@ def resampling_changes(fronts: list[CrackFront], spacing: np.ndarray) -> np.ndar
 
 
 def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
-    nodes, direction, active, travel = front.nodes, front.direction, front.active, front.travel
-    base = front.base
+    """One pass of spline insertion (``resample_front``), for all edges at once: an edge
+    i → j longer than ``spacing`` gets pieces − 1 new nodes on the Catmull–Rom spline
+    through its neighbours."""
+    nodes, direction, base = front.nodes, front.direction, front.base
     k = len(nodes)
-    out_nodes, out_dir, out_active, out_travel, out_base = [], [], [], [], []
     edges = k if front.closed else k - 1
-    for i in range(k):
-        out_nodes.append(nodes[i])
-        out_dir.append(direction[i])
-        out_active.append(active[i])
-        out_travel.append(travel[i])
-        out_base.append(base[i])
-        if i >= edges:
-            continue
-        j = (i + 1) % k
-        gap = np.linalg.norm(nodes[j] - nodes[i])
-        pieces = int(np.ceil(gap / spacing - 1e-9))
-        if pieces <= 1:
-            continue
-        # at open ends, extrapolate linearly so straight fronts stay uniformly spaced
-        p0 = nodes[(i - 1) % k] if (front.closed or i > 0) else 2 * nodes[i] - nodes[j]
-        p3 = nodes[(j + 1) % k] if (front.closed or j < k - 1) else 2 * nodes[j] - nodes[i]
-        bulge = [nodes[i]]
-        # where the surface of a new node ends: at the node, the fan covering its bulge,
-        # or where the surface of the edge lags (``CrackFront.base``), on the chord
-        # between its ends' bases, the sweep from there covering the strip
-        swept = (base[i] == nodes[i]).all() and (base[j] == nodes[j]).all()
-        for s in range(1, pieces):
-            u = s / pieces
-            bulge.append(_catmull_rom(p0, nodes[i], nodes[j], p3, u))
-            out_nodes.append(bulge[-1])
-            out_dir.append((1 - u) * direction[i] + u * direction[j])
-            out_active.append(active[i] or active[j])
-            out_travel.append(np.inf)  # a new node emits surfels at once: no hole
-            out_base.append(bulge[-1] if swept else (1 - u) * base[i] + u * base[j])
-        if patches is not None:  # the fan from node i over the spline bulge off the chord
-            bulge.append(nodes[j])
-            patches.extend([bulge[0], bulge[s], bulge[s + 1]] for s in range(1, pieces))
-    return CrackFront(np.asarray(out_nodes), front.closed, front.crack, np.asarray(out_dir),
-                      np.asarray(out_active), np.asarray(out_travel), front.ends,
-                      np.asarray(out_base))
+    i = np.arange(max(edges, 0))
+    j = (i + 1) % k
+    gap = np.linalg.norm(nodes[j] - nodes[i], axis=1)
+    pieces = np.ceil(gap / spacing - 1e-9).astype(np.int64)
+    added = np.zeros(k, np.int64)
+    added[:edges] = np.maximum(pieces - 1, 0)
+    if not added.any():
+        return front
+    # at open ends, extrapolate linearly so straight fronts stay uniformly spaced
+    p0 = nodes[(i - 1) % k]
+    p3 = nodes[(j + 1) % k]
+    if not front.closed:
+        p0[0] = 2 * nodes[0] - nodes[1 % k]
+        p3[edges - 1] = 2 * nodes[k - 1] - nodes[k - 2]
+    edge = np.repeat(i, added[:edges])  # the edge of each new node, and its step s
+    step = np.arange(len(edge)) - np.repeat(np.cumsum(added[:edges]) - added[:edges],
+                                            added[:edges]) + 1
+    u = (step / pieces[edge])[:, None]
+    a, b = edge, j[edge]
+    point = _catmull_rom(p0[edge], nodes[a], nodes[b], p3[edge], u)
+    # where the surface of a new node ends: at the node, the fan covering its bulge, or
+    # where the surface of the edge lags (``CrackFront.base``), on the chord between its
+    # ends' bases, the sweep from there covering the strip
+    swept = (base == nodes).all(axis=1)
+    at_node = (swept[a] & swept[b])[:, None]
+    rows = np.arange(k) + np.concatenate([[0], np.cumsum(added)[:-1]])  # the old nodes'
+    fresh = np.ones(k + len(edge), bool)
+    fresh[rows] = False
+    total = k + len(edge)
+
+    def merged(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+        out = np.empty((total, *old.shape[1:]), old.dtype)
+        out[rows], out[fresh] = old, new
+        return out
+
+    if patches is not None:  # the fan from node i over the spline bulge off the chord
+        ahead = np.where((step == added[edge])[:, None], nodes[b],
+                         np.roll(point, -1, axis=0))
+        patches.extend(np.stack([nodes[a], point, ahead], axis=1))
+    return CrackFront(merged(nodes, point), front.closed, front.crack,
+                      merged(direction, (1 - u) * direction[a] + u * direction[b]),
+                      merged(front.active, front.active[a] | front.active[b]),
+                      merged(front.travel, np.full(len(edge), np.inf)),  # emits at once
+                      front.ends,
+                      merged(base, np.where(at_node, point, (1 - u) * base[a] + u * base[b])))
 
 
 def _thin(front: CrackFront, spacing: float, patches: list | None) -> CrackFront:
