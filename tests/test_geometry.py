@@ -339,3 +339,32 @@ def test_mesh_boundary_queries_are_exact_and_agree_with_central_differences():
     assert np.median(agree) > 1.0 - 1e-9 and agree.min() > 0.9
     surface = project_to_boundary(body, points, 1e-5)
     np.testing.assert_allclose(body.signed_distance(surface), 0.0, atol=1e-12)
+
+
+def test_nearest_rotation_is_the_kabsch_fit():
+    """``linalg3.nearest_rotation`` (the passive nodes' tether) against scipy's Kabsch fit
+    (``Rotation.align_vectors``), for full, planar (rank 2) and reflecting (det h < 0)
+    offset sets: a proper rotation, equal to round-off."""
+    from scipy.spatial.transform import Rotation
+
+    from phyxel._jit import njit
+    from phyxel.geometry.linalg3 import nearest_rotation
+
+    fit = njit(lambda h: nearest_rotation(h))
+    rng = np.random.default_rng(0)
+    reflecting = 0
+    for trial in range(600):
+        X = rng.normal(size=(7, 3))
+        if trial % 3 == 1:
+            X[:, 2] = 0.0  # a plane of offsets
+        F = np.eye(3) + rng.normal(size=(3, 3)) * (0.3 if trial % 3 else 1.5)
+        x = X @ (Rotation.random(random_state=trial).as_matrix() @ F).T
+        w = rng.uniform(0.1, 1.0, len(X))
+        h = np.einsum("k,ka,kb->ab", w, x, X)
+        reflecting += np.linalg.det(h) < 0
+        R = fit(h)
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+        want = Rotation.align_vectors(x, X, weights=w)[0].as_matrix()
+        np.testing.assert_allclose(R, want, atol=1e-10)
+    assert reflecting > 20
+    np.testing.assert_array_equal(fit(np.zeros((3, 3))), np.eye(3))

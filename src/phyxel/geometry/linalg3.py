@@ -63,13 +63,41 @@ def symmetric_eigen(a, q):
         jacobi_rotate(a, q, 1, 2)
 
 
-@njit(inline="always")
+@njit
 def nearest_rotation(h):
     """The rotation R maximising tr(Rᵀ h) for a 3×3 ``h`` (a new array): the rotation of the
-    Kabsch / orthogonal Procrustes fit, R = U diag(1, 1, det(U Vᵀ)) Vᵀ from h = U Σ Vᵀ
-    (Golub and Van Loan, §6.4). Proper (det R = 1) also for a rank-deficient ``h``."""
-    u, _, vt = np.linalg.svd(h)
-    if np.linalg.det(u @ vt) < 0.0:
-        for a in range(3):
-            u[a, 2] = -u[a, 2]
-    return u @ vt
+    Kabsch / orthogonal Procrustes fit. From the eigenpairs (σ_k², v_k) of hᵀh, largest
+    first, and u_k = h v_k / σ_k: R = u₁v₁ᵀ + u₂v₂ᵀ + (u₁ × u₂)(v₁ × v₂)ᵀ, which is
+    U diag(1, 1, det(U Vᵀ)) Vᵀ of h = U Σ Vᵀ (Golub and Van Loan, §6.4) without an SVD,
+    and proper also where h has rank 2 (a plane of offsets). Rank 1 leaves the turn about
+    the line free (one is taken); rank 0 gives I."""
+    a = h.T @ h
+    q = np.eye(3)
+    symmetric_eigen(a, q)
+    first, second = 0, 1  # the two largest eigenvalues
+    for k in range(3):
+        if a[k, k] > a[first, first]:
+            first = k
+    second = (first + 1) % 3
+    for k in range(3):
+        if k != first and a[k, k] > a[second, second]:
+            second = k
+    top = a[first, first]
+    out = np.eye(3)
+    if not top > 0.0:
+        return out
+    v1, v2 = q[:, first].copy(), q[:, second].copy()
+    u1 = h @ v1 / np.sqrt(top)
+    if a[second, second] > 1e-24 * top:
+        u2 = h @ v2 / np.sqrt(a[second, second])
+    else:  # collinear offsets: any direction normal to u1 (with v2 normal to v1)
+        u2 = np.cross(u1, v2)
+        if u2 @ u2 < 1e-24:
+            u2 = np.cross(u1, v1)
+    u2 -= (u2 @ u1) * u1  # orthonormal to round-off
+    u2 /= np.sqrt(u2 @ u2)
+    u3, v3 = np.cross(u1, u2), np.cross(v1, v2)
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = u1[r] * v1[c] + u2[r] * v2[c] + u3[r] * v3[c]
+    return out
