@@ -287,12 +287,12 @@ def neighbour_rotation(i, start, stop, indices, w, X, u):
     return nearest_rotation(h), total
 
 
-@njit_parallel
+@njit
 def passive_gradients(passive, offsets, indices, w, X, u, out_G):
     """G_i = R_i − I for the passive nodes (``neighbour_rotation``; 0 with no visible
     neighbour): the gradient the surfels and the contact normals move with where the node
     cannot measure a strain."""
-    for t in prange(passive.shape[0]):
+    for t in range(passive.shape[0]):  # a few nodes: serial (no thread wake-ups)
         i = passive[t]
         R, _ = neighbour_rotation(i, offsets[i], offsets[i + 1], indices, w, X, u)
         for a in range(3):
@@ -300,7 +300,7 @@ def passive_gradients(passive, offsets, indices, w, X, u, out_G):
                 out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)
 
 
-@njit_parallel
+@njit
 def passive_tether(passive, offsets, indices, w_fit, w, X, u, v, stab_coef, material, params,
                    out_G, out_energy, out_pair, out_self):
     """Energy and pair terms of the passive nodes (they measure no strain): the
@@ -310,7 +310,7 @@ def passive_tether(passive, offsets, indices, w_fit, w, X, u, v, stab_coef, mate
     (envelope theorem; the pair term of the stabilisation with G_i = R_i − I): conservative,
     zero for any rigid motion, free of net force and torque. Damped like the stabilisation,
     by the central rate c_i τ w̃_ij ((v_j − v_i)·x_ij) x_ij / |x_ij|² (zero for a rigid turn)."""
-    for t in prange(passive.shape[0]):
+    for t in range(passive.shape[0]):  # a few nodes: serial (no thread wake-ups)
         i = passive[t]
         start = offsets[i]
         stop = offsets[i + 1]

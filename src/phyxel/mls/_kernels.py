@@ -556,13 +556,13 @@ def parted_pairs(rows, offsets, indices, weight, P, X, u, G, reach, out_drop):
                 out_drop[start + k] = not _agree(k, best, places, local, reach)
 
 
-@njit_parallel
+@njit
 def nodes_adrift(candidates, offsets, indices, X, u, G, reach, out):
     """out[t] = True if node i = candidates[t] lies farther than reach_i from where every
     node j of its row (cut or not) puts it by j's expansion, X_j + u_j + (I + G_j)(X_i − X_j):
     it moved apart from all its neighbours (``parted_pairs`` then decides for its points).
     A node on a crack's face, held by the neighbours on its side, is not adrift."""
-    for t in prange(candidates.shape[0]):
+    for t in range(candidates.shape[0]):  # the passive nodes, a few: serial
         i = candidates[t]
         adrift = offsets[i + 1] > offsets[i]
         limit = reach[i] * reach[i]
