@@ -85,19 +85,22 @@ def test_forces_are_the_negative_energy_gradient(kv):
     nodes, nbr, buffers = _deformed()
     params = _params(kv=kv)
     force = compute_internal_forces(nodes, nbr, params, buffers).copy()
+    worst = max(abs(_energy_slope(nodes, nbr, params, buffers, node, axis) - force[node, axis])
+                for node, axis in [(0, 0), (17, 1), (80, 2), (101, 0), (150, 1)])
+    assert worst / np.abs(force).max() < 1e-6
+
+
+def _energy_slope(nodes, nbr, params, buffers, node: int, axis: int, eps: float = 1e-7):
+    """−∂(Σ W_i)/∂u[node, axis] by central differences (the displacement is restored)."""
     u0 = nodes.displacement.copy()
-    eps = 1e-7
-    worst = 0.0
-    for node, axis in [(0, 0), (17, 1), (80, 2), (101, 0), (150, 1)]:
-        energies = []
-        for sign in (1, -1):
-            nodes.displacement[:] = u0
-            nodes.displacement[node, axis] += sign * eps
-            compute_internal_forces(nodes, nbr, params, buffers)
-            energies.append(buffers.energy.sum())
-        fd = -(energies[0] - energies[1]) / (2 * eps)
-        worst = max(worst, abs(fd - force[node, axis]) / np.abs(force).max())
-    assert worst < 1e-6
+    energies = []
+    for sign in (1, -1):
+        nodes.displacement[:] = u0
+        nodes.displacement[node, axis] += sign * eps
+        compute_internal_forces(nodes, nbr, params, buffers)
+        energies.append(buffers.energy.sum())
+    nodes.displacement[:] = u0
+    return -(energies[0] - energies[1]) / (2 * eps)
 
 
 def test_internal_forces_are_free_of_net_force_and_torque():
@@ -363,20 +366,11 @@ def test_a_passive_nodes_tether_is_conservative_and_free_of_net_force_and_torque
     nodes, nbr, buffers, i = _passive_deformed()
     params = _params()
     force = compute_internal_forces(nodes, nbr, params, buffers).copy()
-    u0 = nodes.displacement.copy()
     neighbour = int(nbr.indices[nbr.offsets[i]])
-    eps, worst = 1e-7, 0.0
-    for node, axis in [(i, 0), (i, 1), (i, 2), (neighbour, 2)]:
-        energies = []
-        for sign in (1, -1):
-            nodes.displacement[:] = u0
-            nodes.displacement[node, axis] += sign * eps
-            compute_internal_forces(nodes, nbr, params, buffers)
-            energies.append(buffers.energy.sum())
-        fd = -(energies[0] - energies[1]) / (2 * eps)
-        worst = max(worst, abs(fd - force[node, axis]) / np.abs(force[node]).max())
+    worst = max(abs(_energy_slope(nodes, nbr, params, buffers, node, axis) - force[node, axis])
+                / np.abs(force[node]).max()
+                for node, axis in [(i, 0), (i, 1), (i, 2), (neighbour, 2)])
     assert worst < 1e-5
-    nodes.displacement[:] = u0
     nodes.velocity[:] = np.random.default_rng(4).normal(size=force.shape)
     f = compute_internal_forces(nodes, nbr, _params(damping=0.01), buffers)
     total = np.abs(f).sum()
