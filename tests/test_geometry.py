@@ -344,7 +344,8 @@ def test_mesh_boundary_queries_are_exact_and_agree_with_central_differences():
 def test_nearest_rotation_is_the_kabsch_fit():
     """``linalg3.nearest_rotation`` (the passive nodes' tether) against scipy's Kabsch fit
     (``Rotation.align_vectors``), for full, planar (rank 2) and reflecting (det h < 0)
-    offset sets: a proper rotation, equal to round-off."""
+    offset sets: a proper rotation, equal to round-off. For offsets on a line (rank 1) it
+    takes the line onto its image by the smallest turn: I at rest."""
     from scipy.spatial.transform import Rotation
 
     from phyxel._jit import njit
@@ -368,3 +369,14 @@ def test_nearest_rotation_is_the_kabsch_fit():
         np.testing.assert_allclose(R, want, atol=1e-10)
     assert reflecting > 20
     np.testing.assert_array_equal(fit(np.zeros((3, 3))), np.eye(3))
+    for _ in range(300):  # offsets on a line (rank 1), rounded as a lattice's are
+        X = np.round(rng.normal(size=3), 1)
+        x = np.round(rng.normal(size=3), 1)
+        if not (X.any() and x.any()):
+            continue
+        R = fit(np.outer(x, X))
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(R @ X / np.linalg.norm(X), x / np.linalg.norm(x),
+                                   atol=1e-12)  # the best tr(Rᵀ h)
+        np.testing.assert_allclose(fit(np.outer(X, X)), np.eye(3), atol=1e-12)  # at rest

@@ -6,7 +6,7 @@ import numpy as np
 
 from phyxel._jit import njit
 
-__all__ = ["cofactor", "jacobi_rotate", "nearest_rotation", "symmetric_eigen"]
+__all__ = ["RANK_ONE", "cofactor", "jacobi_rotate", "nearest_rotation", "symmetric_eigen"]
 
 
 @njit(inline="always")
@@ -63,18 +63,25 @@ def symmetric_eigen(a, q):
         jacobi_rotate(a, q, 1, 2)
 
 
+RANK_ONE = 1e-10
+"""``nearest_rotation`` reads h as of rank 1 where its second eigenvalue of hᵀh is below
+this share of the first (σ₂/σ₁ < 1e-5): below it the squared conditioning leaves v₂ and u₂
+to round-off."""
+
+
 @njit
 def nearest_rotation(h):
     """The rotation R maximising tr(Rᵀ h) for a 3×3 ``h`` (a new array): the rotation of the
     Kabsch / orthogonal Procrustes fit. From the eigenpairs (σ_k², v_k) of hᵀh, largest
     first, and u_k = h v_k / σ_k: R = u₁v₁ᵀ + u₂v₂ᵀ + (u₁ × u₂)(v₁ × v₂)ᵀ, which is
     U diag(1, 1, det(U Vᵀ)) Vᵀ of h = U Σ Vᵀ (Golub and Van Loan, §6.4) without an SVD,
-    and proper also where h has rank 2 (a plane of offsets). Rank 1 leaves the turn about
-    the line free (one is taken); rank 0 gives I."""
+    and proper also where h has rank 2 (a plane of offsets). Of rank 1 (``RANK_ONE``: the
+    offsets on a line), the turn about the line is free: R is the smallest rotation taking
+    v₁ to u₁ (I at rest, continuous in time). Rank 0 gives I."""
     a = h.T @ h
     q = np.eye(3)
     symmetric_eigen(a, q)
-    first, second = 0, 1  # the two largest eigenvalues
+    first = 0  # the two largest eigenvalues
     for k in range(3):
         if a[k, k] > a[first, first]:
             first = k
@@ -87,13 +94,11 @@ def nearest_rotation(h):
     if not top > 0.0:
         return out
     v1, v2 = q[:, first].copy(), q[:, second].copy()
-    u1 = h @ v1 / np.sqrt(top)
-    if a[second, second] > 1e-24 * top:
-        u2 = h @ v2 / np.sqrt(a[second, second])
-    else:  # collinear offsets: any direction normal to u1 (with v2 normal to v1)
-        u2 = np.cross(u1, v2)
-        if u2 @ u2 < 1e-24:
-            u2 = np.cross(u1, v1)
+    u1 = h @ v1
+    u1 /= np.sqrt(u1 @ u1)
+    if not a[second, second] > RANK_ONE * top:
+        return _smallest_turn(v1, u1)
+    u2 = h @ v2
     u2 -= (u2 @ u1) * u1  # orthonormal to round-off
     u2 /= np.sqrt(u2 @ u2)
     u3, v3 = np.cross(u1, u2), np.cross(v1, v2)
@@ -101,3 +106,29 @@ def nearest_rotation(h):
         for c in range(3):
             out[r, c] = u1[r] * v1[c] + u2[r] * v2[c] + u3[r] * v3[c]
     return out
+
+
+@njit
+def _half_turn(n):
+    """The rotation by π about the unit axis n: 2 n nᵀ − I."""
+    out = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = 2.0 * n[r] * n[c] - (1.0 if r == c else 0.0)
+    return out
+
+
+@njit
+def _smallest_turn(a, b):
+    """The rotation by the smallest angle taking the unit vector a to the unit vector b: the
+    half turn about the bisector m = (a + b)/|a + b| after the half turn about a (each maps
+    a as it should, and their product is the turn about a × b by the angle between them).
+    Where b is nearly −a the bisector is ill-defined: a half turn about an axis normal to a
+    first takes a to −a, which is near b."""
+    if a @ b >= -0.9:
+        m = a + b
+        return _half_turn(m / np.sqrt(m @ m)) @ _half_turn(a)
+    p = np.cross(a, np.array([1.0, 0.0, 0.0]))
+    if p @ p < 0.1:
+        p = np.cross(a, np.array([0.0, 1.0, 0.0]))
+    return _smallest_turn(-a, b) @ _half_turn(p / np.sqrt(p @ p))
