@@ -323,9 +323,13 @@ def test_a_node_seeing_only_nearly_cut_pairs_goes_passive(monkeypatch):
     assert energies[passive] < 0.1 * energies[0.0]
 
 
-def _passive_deformed(seed=3, amplitude=0.01):
-    """A deformed, turned block with a passive node (its neighbours cut to a plane)."""
+def _passive_deformed(seed=3, amplitude=0.01, shares=False):
+    """A deformed, turned block with a passive node (its neighbours cut to a plane); with
+    ``shares``, the nodes weigh unequally in the MLS fits (as after resampling)."""
     nodes, nbr, buffers = _block(jitter=0.0)
+    if shares:
+        nbr.node_weight = np.random.default_rng(seed).uniform(0.3, 1.0, nodes.count)
+        nbr.refresh(nodes.rest_position)
     i = _cut_to_a_slab(nodes, nbr, keep=0.01)
     assert nbr.rank[i] < 3 and nbr.stiffness_weight[i] == 0.0
     rng = np.random.default_rng(seed)
@@ -349,7 +353,7 @@ def test_a_passive_node_is_held_by_its_neighbours_rotation():
     seen = (nbr.transparency_weight[pairs] > 0) & (j != i)
     X = nodes.rest_position[j] - nodes.rest_position[i]
     x = X + nodes.displacement[j] - nodes.displacement[i]
-    R = Rotation.align_vectors(x[seen], X[seen], weights=nbr.transparency_weight[pairs][seen])
+    R = Rotation.align_vectors(x[seen], X[seen], weights=w[seen])
     R = R[0].as_matrix()
     r = x - X @ R.T
     expected = 0.5 * buffers.stab_coef[i] * np.sum(w[seen] * np.sum(r[seen] ** 2, axis=1))
@@ -360,10 +364,12 @@ def test_a_passive_node_is_held_by_its_neighbours_rotation():
     assert np.all(buffers.stress[i] == 0.0)
 
 
-def test_a_passive_nodes_tether_is_conservative_and_free_of_net_force_and_torque():
+@pytest.mark.parametrize("shares", [False, True])
+def test_a_passive_nodes_tether_is_conservative_and_free_of_net_force_and_torque(shares):
     """The tether's forces are the negative gradient of its energy (R minimises it, so its
-    change drops out), and with its damping they add no net force or torque."""
-    nodes, nbr, buffers, i = _passive_deformed()
+    change drops out), and with its damping they add no net force or torque; also where
+    the nodes weigh unequally in the fits (R must be fitted with the energy's weights)."""
+    nodes, nbr, buffers, i = _passive_deformed(shares=shares)
     params = _params()
     force = compute_internal_forces(nodes, nbr, params, buffers).copy()
     neighbour = int(nbr.indices[nbr.offsets[i]])

@@ -268,8 +268,9 @@ def internal_forces(offsets, indices, d, w, A, u, v, volume, stab_coef, material
 def neighbour_rotation(i, start, stop, indices, w, X, u):
     """The rotation R_i that best maps node i's visible rest offsets X_ij onto their current
     x_ij = X_ij + u_j − u_i (weights w, orthogonal Procrustes), and the weight sum Σ_j w_ij
-    (0: no visible neighbour, R = I). Exact for any rigid motion; a rest offset plane
-    (rank 2, which a passive node may have) still fixes R."""
+    (0: no visible neighbour, R = I). Exact for any rigid motion of offsets that span a
+    plane or more (a passive node may have rank 2); for offsets on a line, the smallest turn
+    (``linalg3.nearest_rotation``)."""
     h = np.zeros((3, 3))
     total = 0.0
     for k in range(start, stop):
@@ -301,12 +302,12 @@ def passive_gradients(passive, offsets, indices, w, X, u, out_G):
 
 
 @njit
-def passive_tether(passive, offsets, indices, w_fit, w, X, u, v, stab_coef, material, params,
+def passive_tether(passive, offsets, indices, w, X, u, v, stab_coef, material, params,
                    out_G, out_energy, out_pair, out_self):
     """Energy and pair terms of the passive nodes (they measure no strain): the
     stabilisation with the neighbours' rotation for the gradient,
-    W_i = ½ c_i Σ_j w̃_ij |x_ij − R_i X_ij|², R_i = argmin over rotations (``w_fit``, the
-    transparency weights). R_i minimises W_i, so ∂W_i/∂u_j = c_i w̃_ij r_ij exactly
+    W_i = ½ c_i Σ_j w̃_ij |x_ij − R_i X_ij|², R_i its argmin over rotations (the same
+    weights w̃, the MLS ones). R_i minimises W_i, so ∂W_i/∂u_j = c_i w̃_ij r_ij exactly
     (envelope theorem; the pair term of the stabilisation with G_i = R_i − I): conservative,
     zero for any rigid motion, free of net force and torque. Damped like the stabilisation,
     by the central rate c_i τ w̃_ij ((v_j − v_i)·x_ij) x_ij / |x_ij|² (zero for a rigid turn)."""
@@ -314,7 +315,7 @@ def passive_tether(passive, offsets, indices, w_fit, w, X, u, v, stab_coef, mate
         i = passive[t]
         start = offsets[i]
         stop = offsets[i + 1]
-        R, total = neighbour_rotation(i, start, stop, indices, w_fit, X, u)
+        R, total = neighbour_rotation(i, start, stop, indices, w, X, u)
         for a in range(3):
             for b in range(3):
                 out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)

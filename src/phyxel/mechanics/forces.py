@@ -14,7 +14,7 @@ from phyxel.mls._kernels import displacement_gradients as displacement_gradients
 from phyxel.mls.neighborhood import Neighborhood
 
 __all__ = ["ForceBuffers", "compute_internal_forces", "displacement_gradients",
-           "node_stabilization",
+           "node_stabilization", "passive_nodes",
            "stabilization_coefficients", "material_table"]
 
 
@@ -84,7 +84,7 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     With ``update_plastic`` the plastic strain of the nodes advances by one step of ``dt``.
     """
     volume, stab = nodes.volume, buffers.stab_coef
-    passive = _passive(nbr)
+    passive = passive_nodes(nbr)
     if nbr.stiffness_weight is not None:  # capped and passive cut nodes (Neighborhood)
         volume = volume * nbr.stiffness_weight
         stab = np.where(nbr.stiffness_weight > 0.0, stab, 0.0)
@@ -101,8 +101,8 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
         # against their rotation (``_kernels.passive_tether``): with nothing, a sliver of
         # passive nodes left between cracks drifted off its piece with its surfels.
         buffers.stress[passive] = 0.0
-        _kernels.passive_tether(passive, nbr.offsets, nbr.indices, nbr.transparency_weight,
-                                nbr.mls_weight, nodes.rest_position, nodes.displacement,
+        _kernels.passive_tether(passive, nbr.offsets, nbr.indices, nbr.mls_weight,
+                                nodes.rest_position, nodes.displacement,
                                 nodes.velocity, buffers.stab_coef, nodes.material, params,
                                 buffers.G, buffers.energy, buffers.pair, buffers.self_term)
     _kernels.gather_forces(nbr.incoming_offsets, nbr.incoming_pairs, buffers.pair,
@@ -110,7 +110,7 @@ def compute_internal_forces(nodes, nbr: Neighborhood, params: np.ndarray, buffer
     return buffers.force
 
 
-def _passive(nbr: Neighborhood) -> np.ndarray:
+def passive_nodes(nbr: Neighborhood) -> np.ndarray:
     """(p,) int64 the passive nodes (``Neighborhood``: stiffness_weight 0)."""
     if nbr.stiffness_weight is None:
         return np.zeros(0, np.int64)
@@ -123,8 +123,9 @@ def displacement_gradients(nodes, nbr: Neighborhood) -> np.ndarray:
     G = np.empty((nodes.count, 3, 3))
     displacement_gradients_kernel(nbr.offsets, nbr.indices, nbr.d, nbr.transparency_weight,
                                   nodes.displacement, G)
-    passive = _passive(nbr)
+    passive = passive_nodes(nbr)
     if len(passive):  # the rotation of their visible neighbours (as in the forces)
-        _kernels.passive_gradients(passive, nbr.offsets, nbr.indices, nbr.transparency_weight,
+        weight = nbr.transparency_weight if nbr.mls_weight is None else nbr.mls_weight
+        _kernels.passive_gradients(passive, nbr.offsets, nbr.indices, weight,
                                    nodes.rest_position, nodes.displacement, G)
     return G
