@@ -193,7 +193,7 @@ def _insert(front: CrackFront, spacing: float, patches: list | None) -> CrackFro
     p0 = nodes[(i - 1) % k]
     p3 = nodes[(j + 1) % k]
     if not front.closed:
-        p0[0] = 2 * nodes[0] - nodes[1 % k]
+        p0[0] = 2 * nodes[0] - nodes[1]
         p3[edges - 1] = 2 * nodes[k - 1] - nodes[k - 2]
     edge = np.repeat(i, added[:edges])  # the edge of each new node, and its step s
     step = np.arange(len(edge)) - np.repeat(np.cumsum(added[:edges]) - added[:edges],

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from phyxel.fracture.surfels import own_side, visibility_points
-from phyxel.mechanics.forces import displacement_gradients
+from phyxel.mechanics.forces import displacement_gradients, passive_nodes
 from phyxel.mls import _kernels as mls_kernels
 from phyxel.mls.transparency import _sub_csr, normalise
 from phyxel.state import SHEET_FRACTURE
@@ -103,20 +103,21 @@ def follow_parted_nodes(world) -> np.ndarray:
     """Drop the embedding pairs of the nodes that have parted from the group holding most of
     a surfel's weight (see the module docstring; ``mls._kernels.parted_pairs``); returns the
     surfels whose weights changed. Nothing to do before the first crack, nor again for the
-    same displacement and embedding (``World.parted_key``, which whatever changes the
-    surfels' weights clears)."""
+    same displacement, passive nodes and embedding (``World.parted_key``, which whatever
+    changes the surfels' weights clears)."""
     embedding, nbr, nodes = world.embedding, world.neighborhood, world.nodes
     if not world.crack_surfaces or len(embedding.indices) == 0 or nbr.stiffness_weight is None:
         return np.zeros(0, np.int64)
     # the surfels are read several times a frame (the frame, its PLY, its splat axes)
-    key = (id(embedding), len(embedding.indices), hash(nodes.displacement.tobytes()))
+    key = (id(embedding), len(embedding.indices), hash(nodes.displacement.tobytes()),
+           hash(nbr.stiffness_weight.tobytes()))
     if world.parted_key == key:
         return np.zeros(0, np.int64)
     world.parted_key = key
     # an active node is held to its piece by its strain energy: only a passive one parts,
     # and only the surfels of a passive node that moved apart from all its neighbours are
     # tested
-    passive = np.flatnonzero(nbr.stiffness_weight == 0.0)
+    passive = passive_nodes(nbr)
     if len(passive) == 0:
         return np.zeros(0, np.int64)
     X, u, G = nodes.rest_position, nodes.displacement, displacement_gradients(nodes, nbr)
@@ -139,7 +140,7 @@ def follow_parted_nodes(world) -> np.ndarray:
     embedding.raw[pairs] = 0.0
     embedding.weight[pairs] = 0.0
     rows = np.unique(embedding.source()[pairs])
-    normalise(embedding, rows)  # by the raw weights left; else the weights left
+    # the weights left, renormalised (they are the raw weights' shares, or a blind surfel's)
     sub_offsets, sub = _sub_csr(embedding.offsets, rows)
     total = np.add.reduceat(embedding.weight[sub], sub_offsets[:-1])
     embedding.weight[sub] /= np.repeat(total, np.diff(sub_offsets))
