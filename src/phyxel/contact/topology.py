@@ -232,28 +232,29 @@ SURFEL_SEARCH = 1.5
 """Surfels within this many node spacings of a node bound its local surface."""
 
 
-def _closest_crack_points(world, rows: np.ndarray | None = None,
-                          triangles: np.ndarray | None = None, point: np.ndarray | None = None,
-                          distance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _closest_crack_points(world) -> tuple[np.ndarray, np.ndarray]:
     """Per node, the closest point (n, 3) on the crack triangles whose bounding sphere comes
-    within its spacing and its distance (n,) (inf: none) (``Topology.crack_point``): of all
-    nodes over every crack, or, given ``rows``, ``triangles`` (t, 3, 3) and the points and
-    distances so far, of those rows brought up to date with those triangles (in place)."""
+    within its spacing, over every crack, and its distance (n,) (inf: none)
+    (``Topology.crack_point``)."""
     nodes = world.nodes
-    if rows is None:
-        n = nodes.count
-        point, distance = np.zeros((n, 3)), np.full(n, np.inf)
-        if world.crack_surfaces:
-            cracks = all_cracks(world)
-            if len(cracks):
-                _, point, distance = cracks.closest(nodes.rest_position, nodes.spacing)
-        return point, distance
+    if world.crack_surfaces:
+        cracks = all_cracks(world)
+        if len(cracks):
+            _, point, distance = cracks.closest(nodes.rest_position, nodes.spacing)
+            return point, distance
+    return np.zeros((nodes.count, 3)), np.full(nodes.count, np.inf)
+
+
+def _nearer_crack_points(world, rows: np.ndarray, triangles: np.ndarray, point: np.ndarray,
+                         distance: np.ndarray) -> None:
+    """Bring the closest crack points of the nodes ``rows`` up to date (in place) with the
+    new ``triangles`` (t, 3, 3): a crack only gains triangles, so only nearer ones count."""
     if len(rows) and len(triangles):
         cracks = CrackSet([], triangles, np.zeros(len(triangles), np.int32))
-        _, near, gap = cracks.closest(nodes.rest_position[rows], nodes.spacing[rows])
+        _, near, gap = cracks.closest(world.nodes.rest_position[rows],
+                                      world.nodes.spacing[rows])
         nearer = gap < distance[rows]
         point[rows[nearer]], distance[rows[nearer]] = near[nearer], gap[nearer]
-    return point, distance
 
 
 def _surface_planes(world, crack_point: np.ndarray, crack_distance: np.ndarray,
@@ -321,8 +322,8 @@ def _replane(world, top: Topology, depth: np.ndarray, normal: np.ndarray) -> boo
                                            nodes_near(nodes.rest_position, centres, beyond,
                                                       grid=grid)[0])
         dirty |= near_triangles
-    _closest_crack_points(world, np.flatnonzero(near_triangles), new_triangles,
-                          top.crack_point, top.crack_distance)
+    _nearer_crack_points(world, np.flatnonzero(near_triangles), new_triangles,
+                         top.crack_point, top.crack_distance)
     rows = np.flatnonzero(dirty)
     if len(rows) == 0:
         return False

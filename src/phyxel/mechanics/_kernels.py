@@ -288,6 +288,14 @@ def neighbour_rotation(i, start, stop, indices, w, X, u):
     return nearest_rotation(h), total
 
 
+@njit(inline="always")
+def _store_turn(out_G, i, R):
+    """out_G[i] = R − I."""
+    for a in range(3):
+        for b in range(3):
+            out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)
+
+
 @njit
 def passive_gradients(passive, offsets, indices, w, X, u, out_G):
     """G_i = R_i − I for the passive nodes (``neighbour_rotation``; 0 with no visible
@@ -296,9 +304,7 @@ def passive_gradients(passive, offsets, indices, w, X, u, out_G):
     for t in range(passive.shape[0]):  # a few nodes: serial (no thread wake-ups)
         i = passive[t]
         R, _ = neighbour_rotation(i, offsets[i], offsets[i + 1], indices, w, X, u)
-        for a in range(3):
-            for b in range(3):
-                out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)
+        _store_turn(out_G, i, R)
 
 
 @njit
@@ -316,9 +322,7 @@ def passive_tether(passive, offsets, indices, w, X, u, v, stab_coef, material, p
         start = offsets[i]
         stop = offsets[i + 1]
         R, total = neighbour_rotation(i, start, stop, indices, w, X, u)
-        for a in range(3):
-            for b in range(3):
-                out_G[i, a, b] = R[a, b] - (1.0 if a == b else 0.0)
+        _store_turn(out_G, i, R)
         ci = stab_coef[i]
         ct = ci * params[material[i], DAMPING]
         energy = 0.0
